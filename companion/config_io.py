@@ -1,0 +1,189 @@
+"""Loading and validating YAML configuration files.
+
+Every configuration file (vehicles, gains, trajectories) goes through these helpers so that
+every error names the file, the field and what was expected, and unknown keys are refused
+rather than silently ignored.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Mapping
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+
+class ConfigError(ValueError):
+    """A configuration file or value is invalid. The message names the file and field."""
+
+    def __init__(self, source: str, field: str | None, message: str):
+        self.source = source
+        self.field = field
+        where = f"{source}: field '{field}'" if field else source
+        super().__init__(f"{where}: {message}")
+
+
+def builtin_config_dir(kind: str) -> Path:
+    """Folder of the shipped configuration files of one kind ('vehicles', 'gains', ...)."""
+    return Path(str(resources.files("companion.configs").joinpath(kind)))
+
+
+def builtin_names(kind: str) -> list[str]:
+    """Names (file stems) of the shipped configuration files of one kind."""
+    return sorted(p.stem for p in builtin_config_dir(kind).glob("*.yaml"))
+
+
+def resolve_config_path(kind: str, name_or_path: str) -> Path:
+    """A shipped config by name (``f450``) or a file path (``my/quad.yaml``)."""
+    candidate = Path(name_or_path)
+    if candidate.suffix in (".yaml", ".yml") or candidate.exists():
+        if not candidate.is_file():
+            raise ConfigError(str(candidate), None, "file not found")
+        return candidate
+    builtin = builtin_config_dir(kind) / f"{name_or_path}.yaml"
+    if builtin.is_file():
+        return builtin
+    names = ", ".join(builtin_names(kind))
+    raise ConfigError(
+        name_or_path, None, f"not a file and not a built-in {kind[:-1]} (built-in: {names})"
+    )
+
+
+def load_yaml_mapping(path: Path) -> dict[str, Any]:
+    """Parse a YAML file whose top level is a mapping; errors name the file and line."""
+    import yaml  # imported here: only configuration loading needs it
+
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ConfigError(str(path), None, f"cannot read: {exc.strerror}") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        line = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        problem = getattr(exc, "problem", None) or "invalid YAML"
+        raise ConfigError(str(path), None, f"{problem}{line}") from None
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise ConfigError(str(path), None, "top level must be a mapping of field: value")
+    return data
+
+
+class Fields:
+    """Reads typed, range-checked fields out of one mapping, naming each failure.
+
+    ``section`` prefixes field names (``position.k_alpha``). Call :meth:`finish` at the end:
+    it refuses any key that was never read.
+    """
+
+    def __init__(self, source: str, data: Mapping[str, Any], section: str = ""):
+        if not isinstance(data, Mapping):
+            raise ConfigError(source, section or None, "expected a mapping of field: value")
+        self.source = source
+        self.data = data
+        self.section = section
+        self._used: set[str] = set()
+
+    def _name(self, key: str) -> str:
+        return f"{self.section}.{key}" if self.section else key
+
+    def error(self, key: str, message: str) -> ConfigError:
+        return ConfigError(self.source, self._name(key), message)
+
+    def has(self, key: str) -> bool:
+        return key in self.data
+
+    def raw(self, key: str, default: Any = ...) -> Any:
+        self._used.add(key)
+        if key not in self.data:
+            if default is ...:
+                raise self.error(key, "missing (required)")
+            return default
+        return self.data[key]
+
+    def number(
+        self,
+        key: str,
+        default: float | None = None,
+        *,
+        minimum: float | None = None,
+        maximum: float | None = None,
+        exclusive_minimum: bool = False,
+        unit: str = "",
+    ) -> float:
+        value = self.raw(key, ... if default is None else default)
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise self.error(key, f"expected a number{_unit(unit)}, got {value!r}")
+        value = float(value)
+        if not math.isfinite(value):
+            raise self.error(key, f"expected a finite number{_unit(unit)}, got {value!r}")
+        _check_range(self, key, value, minimum, maximum, exclusive_minimum, unit)
+        return value
+
+    def integer(self, key: str, default: int | None = None, *, minimum: int | None = None,
+                maximum: int | None = None) -> int:
+        value = self.raw(key, ... if default is None else default)
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise self.error(key, f"expected an integer, got {value!r}")
+        _check_range(self, key, float(value), minimum, maximum, False, "")
+        return int(value)
+
+    def choice(self, key: str, options: Iterable[str], default: str | None = None) -> str:
+        options = list(options)
+        value = self.raw(key, ... if default is None else default)
+        if value not in options:
+            raise self.error(key, f"expected one of {', '.join(options)}, got {value!r}")
+        return str(value)
+
+    def boolean(self, key: str, default: bool | None = None) -> bool:
+        value = self.raw(key, ... if default is None else default)
+        if not isinstance(value, bool):
+            raise self.error(key, f"expected true or false, got {value!r}")
+        return value
+
+    def string(self, key: str, default: str | None = None) -> str:
+        value = self.raw(key, ... if default is None else default)
+        if not isinstance(value, str):
+            raise self.error(key, f"expected a string, got {value!r}")
+        return value
+
+    def vector(self, key: str, length: int, default: list[float] | None = None,
+               unit: str = "") -> tuple[float, ...]:
+        value = self.raw(key, ... if default is None else default)
+        if (not isinstance(value, (list, tuple)) or len(value) != length
+                or any(isinstance(v, bool) or not isinstance(v, (int, float)) for v in value)):
+            raise self.error(key, f"expected a list of {length} numbers{_unit(unit)}, got {value!r}")
+        out = tuple(float(v) for v in value)
+        if not all(math.isfinite(v) for v in out):
+            raise self.error(key, f"expected finite numbers, got {value!r}")
+        return out
+
+    def section_of(self, key: str, default: Mapping[str, Any] | None = None) -> Fields:
+        value = self.raw(key, ... if default is None else default)
+        return Fields(self.source, value, self._name(key))
+
+    def finish(self) -> None:
+        unknown = sorted(set(self.data) - self._used)
+        if unknown:
+            known = ", ".join(sorted(self._used))
+            raise ConfigError(
+                self.source,
+                self._name(str(unknown[0])),
+                f"unknown field (known fields here: {known})",
+            )
+
+
+def _unit(unit: str) -> str:
+    return f" in {unit}" if unit else ""
+
+
+def _check_range(fields: Fields, key: str, value: float, minimum, maximum, exclusive_min,
+                 unit: str) -> None:
+    if minimum is not None and (value <= minimum if exclusive_min else value < minimum):
+        op = ">" if exclusive_min else ">="
+        raise fields.error(key, f"expected {op} {minimum:g}{_unit(unit)}, got {value:g}")
+    if maximum is not None and value > maximum:
+        raise fields.error(key, f"expected <= {maximum:g}{_unit(unit)}, got {value:g}")

@@ -1,0 +1,160 @@
+"""Desired attitude R_c (eq. Rc), the auxiliary SO(3) filter (eqs. att3-att4) and the moment
+law (eq. att8).
+
+The auxiliary filter, corrected (PAPER_NOTES 1). The printed eq. (att4) reads
+``Omega_d' = -(1/g4) e_Odc + e_R(R_d, R_c) + (1/g3) E(R_d, R_c) Omega_d``. Derivation of the
+form that makes V4 of eq. (Aux1) decrease, with ``e_Rdc = e_R(R_d, R_c)``,
+``E = E(R_d, R_c)`` and ``e_Odc = Omega_d + e_Rdc / g3``::
+
+    V4   = Psi(R_d, R_c) + 1/2 |e_Odc|^2                                        eq. (Aux1)
+    Psi' = e_Rdc . (Omega_d - R_d^T R_c Omega_c)                                 eq. (A4)
+    e_Rdc' = E (Omega_d - R_d^T R_c Omega_c)                                     eq. (A5)
+    V4'  = e_Rdc . Omega_d + e_Odc . (Omega_d' + E Omega_d / g3)  + (Omega_c terms)
+         = -|e_Rdc|^2 / g3 + e_Rdc . e_Odc + e_Odc . (Omega_d' + E Omega_d / g3) + ...
+
+using Omega_d = e_Odc - e_Rdc / g3. Choosing
+
+    Omega_d' = -e_Odc / g4 - e_Rdc - E Omega_d / g3                     (att4, corrected)
+
+cancels both cross terms and leaves
+``V4' = -|e_Rdc|^2 / g3 - |e_Odc|^2 / g4 - e_Rdc . R_d^T R_c Omega_c
+- e_Odc . E R_d^T R_c Omega_c / g3``, which is (Aux2) with PAPER_NOTES 2's sign fix; with R_c
+constant V4 never increases. Both the e_R and the E terms change sign from the print.
+
+Integration: the filter is stepped on the group, ``R_d <- R_d exp(h Omega_d)`` (att3), after
+``Omega_d <- Omega_d + h Omega_d'`` (semi-implicit Euler), so R_d stays a rotation to
+round-off. Linearised, theta'' + c theta' + k theta = 0 with c = 1/g4 + 1/(2 g3) and
+k = 1/2 + 1/(2 g3 g4); a step h is taken only with h c <= 0.7 and h sqrt(k) <= 0.7, sub-stepping
+otherwise (the discrete map is stable for h c < 2 and h^2 k < 4 - 2 h c).
+"""
+
+from __future__ import annotations
+
+import math
+
+from . import so3
+from .linalg3 import IDENTITY, Mat3, Vec3, cross, mat_mul, mat_t_mul, mat_vec
+
+HEADING_SINGULAR_SIN = 0.02  # |x_Bd x z_Bc| below this: heading held (about 1.1 degrees)
+SUBSTEP_LIMIT = 0.7  # h c and h sqrt(k) of the linearised filter, per sub-step
+MAX_SUBSTEPS = 16  # a control period needing more is refused at construction
+
+
+class TimeStepError(ValueError):
+    """A filter's constants cannot be integrated stably at the requested time step."""
+
+
+def desired_attitude(f_d: Vec3, yaw_rad: float, previous: Mat3 | None) -> tuple[Mat3, bool]:
+    """R_c of eq. (Rc) from the virtual control f_d (N, NED) and the heading psi_d (rad).
+
+    Returns (R_c, heading_held). The footnote's singularity, x_Bd parallel to z_Bc, leaves the
+    heading undefined: when |x_Bd x z_Bc| < HEADING_SINGULAR_SIN the previous R_c's x axis
+    replaces x_Bd. That axis lies in the plane of x_Bd and the previous z_Bc, so R_c is
+    continuous where the rule switches on and off, and stays a rotation throughout. If f_d
+    vanishes (which Lemma 1's gain condition excludes) the previous thrust axis is kept.
+    """
+    fx, fy, fz = f_d
+    n = math.sqrt(fx * fx + fy * fy + fz * fz)
+    if n > 1e-9:
+        z = (fx / n, fy / n, fz / n)
+    else:
+        z = (previous[2], previous[5], previous[8]) if previous is not None else (0.0, 0.0, 1.0)
+    x_bd = (math.cos(yaw_rad), math.sin(yaw_rad), 0.0)
+    c = cross(x_bd, z)
+    s = math.sqrt(c[0] * c[0] + c[1] * c[1] + c[2] * c[2])
+    held = s < HEADING_SINGULAR_SIN
+    if held:
+        x_prev = (previous[0], previous[3], previous[6]) if previous is not None else (
+            (0.0, 0.0, 1.0) if abs(z[2]) < 0.9 else (1.0, 0.0, 0.0))
+        c = cross(x_prev, z)
+        s = math.sqrt(c[0] * c[0] + c[1] * c[1] + c[2] * c[2])
+        if s < 1e-9:  # previous x axis also parallel: any axis normal to z will do
+            c = cross((0.0, 1.0, 0.0) if abs(z[1]) < 0.9 else (1.0, 0.0, 0.0), z)
+            s = math.sqrt(c[0] * c[0] + c[1] * c[1] + c[2] * c[2])
+    y = (-c[0] / s, -c[1] / s, -c[2] / s)  # y_Bc = -(x_Bd x z_Bc) / |x_Bd x z_Bc|
+    x = cross(y, z)  # x_Bc = y_Bc x z_Bc
+    return (x[0], y[0], z[0], x[1], y[1], z[1], x[2], y[2], z[2]), held
+
+
+class AttitudeReferenceFilter:
+    """R_d, Omega_d following R_c: eqs. (att3) and (att4) with the corrected signs."""
+
+    def __init__(self, gamma3_s: float, gamma4_s: float):
+        if not (gamma3_s > 0.0 and gamma4_s > 0.0):
+            raise ValueError(f"gamma3 and gamma4 must be > 0 s, got {gamma3_s}, {gamma4_s}")
+        self.gamma3_s, self.gamma4_s = gamma3_s, gamma4_s
+        self._inv_g3, self._inv_g4 = 1.0 / gamma3_s, 1.0 / gamma4_s
+        damping = self._inv_g4 + 0.5 * self._inv_g3
+        stiffness = 0.5 + 0.5 * self._inv_g3 * self._inv_g4
+        self.max_substep_s = SUBSTEP_LIMIT / max(damping, math.sqrt(stiffness))
+        self.R_d: Mat3 = IDENTITY
+        self.omega_d: Vec3 = (0.0, 0.0, 0.0)
+        self.initialised = False
+
+    def substeps_for(self, dt_s: float) -> int:
+        return max(1, math.ceil(dt_s / self.max_substep_s - 1e-9))
+
+    def check_time_step(self, dt_s: float) -> None:
+        """Refuse constants that a control period ``dt_s`` cannot integrate (item 7)."""
+        n = self.substeps_for(dt_s)
+        if n > MAX_SUBSTEPS:
+            shortest = dt_s * SUBSTEP_LIMIT / MAX_SUBSTEPS
+            raise TimeStepError(
+                f"attitude filter gamma3 = {self.gamma3_s:g} s, gamma4 = {self.gamma4_s:g} s "
+                f"needs {n} sub-steps per control period of {dt_s * 1e3:g} ms (at most "
+                f"{MAX_SUBSTEPS}); raise gamma3/gamma4 (1/g4 + 1/(2 g3) and "
+                f"sqrt(1/(2 g3 g4)) must stay below {1.0 / shortest:.0f} 1/s) or the control "
+                "rate")
+
+    def reset(self, r_c: Mat3) -> None:
+        """Start at rest on R_c: R_d(0) = R_c(0), Omega_d(0) = 0 (so e_Rdc(0) = 0)."""
+        self.R_d = r_c
+        self.omega_d = (0.0, 0.0, 0.0)
+        self.initialised = True
+
+    def acceleration(self, r_d: Mat3, omega_d: Vec3, r_c: Mat3) -> tuple[Vec3, Vec3]:
+        """Omega_d' by eq. (att4), corrected; also returns e_R(R_d, R_c)."""
+        e_r, e_mat, _ = so3.attitude_error_and_E(r_d, r_c)
+        ig3, ig4 = self._inv_g3, self._inv_g4
+        wx, wy, wz = omega_d
+        ew = mat_vec(e_mat, omega_d)
+        return (
+            -ig4 * (wx + ig3 * e_r[0]) - e_r[0] - ig3 * ew[0],
+            -ig4 * (wy + ig3 * e_r[1]) - e_r[1] - ig3 * ew[1],
+            -ig4 * (wz + ig3 * e_r[2]) - e_r[2] - ig3 * ew[2],
+        ), e_r
+
+    def advance(self, dt_s: float, r_c_held: Mat3) -> None:
+        """Integrate over ``dt_s`` with R_c held (zero-order hold), sub-stepping as needed."""
+        n = self.substeps_for(dt_s)
+        h = dt_s / n
+        r_d, (wx, wy, wz) = self.R_d, self.omega_d
+        for _ in range(n):
+            (ax, ay, az), _ = self.acceleration(r_d, (wx, wy, wz), r_c_held)
+            wx, wy, wz = wx + h * ax, wy + h * ay, wz + h * az
+            r_d = mat_mul(r_d, so3.exp((h * wx, h * wy, h * wz)))  # eq. (att3) on the group
+        self.R_d, self.omega_d = r_d, (wx, wy, wz)
+
+
+def moment_law(r: Mat3, omega: Vec3, r_d: Mat3, omega_d: Vec3, omega_d_dot: Vec3,
+               inertia: Mat3, k_r: float, k_omega: float) -> tuple[Vec3, Vec3, Vec3]:
+    """Moment in N m (body FRD), eq. (att8); also returns e_R(R, R_d) and e_Omega.
+
+    ``M = -k_R e_R - k_Omega e_Omega + Omega x J Omega - J (hat(Omega) R^T R_d Omega_d
+    - R^T R_d Omega_d')`` with e_R, e_Omega of eqs. (A2), (A3).
+    """
+    p = mat_t_mul(r, r_d)  # R^T R_d, shared by e_R (whose Q = R_d^T R is p^T) and e_Omega
+    k = 0.5 / math.sqrt(max(1.0 + p[0] + p[4] + p[8], 1e-12))
+    e_r = (k * (p[5] - p[7]), k * (p[6] - p[2]), k * (p[1] - p[3]))  # eq. (A2)
+    w_d = mat_vec(p, omega_d)
+    e_w = (omega[0] - w_d[0], omega[1] - w_d[1], omega[2] - w_d[2])  # eq. (A3)
+    a_d = mat_vec(p, omega_d_dot)
+    gyro = cross(omega, mat_vec(inertia, omega))
+    wxw = cross(omega, w_d)
+    ff = mat_vec(inertia, (wxw[0] - a_d[0], wxw[1] - a_d[1], wxw[2] - a_d[2]))
+    moment = (
+        -k_r * e_r[0] - k_omega * e_w[0] + gyro[0] - ff[0],
+        -k_r * e_r[1] - k_omega * e_w[1] + gyro[1] - ff[1],
+        -k_r * e_r[2] - k_omega * e_w[2] + gyro[2] - ff[2],
+    )
+    return moment, e_r, e_w

@@ -1,0 +1,3 @@
+"""Physical constants shared by the companion and the SITL (SI units, DESIGN.md)."""
+
+GRAVITY_M_S2 = 9.80665  # standard gravity (m/s^2); gravity is +g e3 in NED

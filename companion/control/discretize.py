@@ -1,0 +1,62 @@
+"""Exact zero-order-hold discretisation of small linear filters, cached by time step.
+
+The reference filters are linear and time-invariant; stepping them with ``exp(A dt)`` is
+exact for any time step, so they stay right on the irregular steps of a jittery link. The
+matrix exponential is computed in plain floats (scaling and squaring of a Taylor series; for
+the small, well-conditioned matrices here it is accurate to round-off) and cached per distinct
+``dt``. Vehicle timestamps come in whole milliseconds or microseconds, so a link repeats a few
+step lengths and nearly every step is a cache hit; a miss costs a few tens of microseconds.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import OrderedDict
+
+Matrix = list[list[float]]
+
+
+def _matmul(a: Matrix, b: Matrix) -> Matrix:
+    n = len(a)
+    cols = list(zip(*b, strict=True))
+    return [[sum(a[i][k] * cols[j][k] for k in range(n)) for j in range(n)] for i in range(n)]
+
+
+def expm(a: Matrix, dt: float) -> Matrix:
+    """``exp(A dt)`` for a small square matrix given as nested lists."""
+    n = len(a)
+    m = [[a[i][j] * dt for j in range(n)] for i in range(n)]
+    norm = max(sum(abs(x) for x in row) for row in m)
+    squarings = max(0, math.ceil(math.log2(norm / 0.25))) if norm > 0.25 else 0
+    s = 0.5**squarings
+    m = [[x * s for x in row] for row in m]
+    # Taylor series to order 14: with |M| <= 1/4 the remainder is below 1e-22
+    result = [[1.0 if i == j else 0.0 for j in range(n)] for i in range(n)]
+    term = [row[:] for row in result]
+    for k in range(1, 15):
+        term = _matmul(term, m)
+        inv_k = 1.0 / k
+        term = [[x * inv_k for x in row] for row in term]
+        result = [[result[i][j] + term[i][j] for j in range(n)] for i in range(n)]
+    for _ in range(squarings):
+        result = _matmul(result, result)
+    return result
+
+
+class CachedTransition:
+    """``exp(A dt)`` of a fixed matrix ``A``, remembered for the last few distinct steps."""
+
+    def __init__(self, a: Matrix, cache_size: int = 64):
+        self._a = [list(map(float, row)) for row in a]
+        self._cache: OrderedDict[float, tuple[tuple[float, ...], ...]] = OrderedDict()
+        self._cache_size = cache_size
+
+    def __call__(self, dt: float) -> tuple[tuple[float, ...], ...]:
+        cached = self._cache.get(dt)
+        if cached is not None:
+            return cached
+        phi = tuple(tuple(row) for row in expm(self._a, dt))
+        self._cache[dt] = phi
+        if len(self._cache) > self._cache_size:
+            self._cache.popitem(last=False)
+        return phi

@@ -1,0 +1,154 @@
+"""The Kumar-Roy-Sujit controller: reference samples in, thrust and moment out.
+
+One step (all pure; no I/O):
+
+1. reference estimates from the samples: g_xd, g_vd, g1 (eqs. pos6-pos12), or, as an
+   extension, a Kalman filter's velocity and acceleration feeding the same projection;
+2. position loop: e_x, eta = tanh(e_f), f_d (eqs. pos1-pos5);
+3. R_c from f_d and the heading (eq. Rc);
+4. the auxiliary SO(3) filter R_d, Omega_d, Omega_d' (eqs. att3-att4, signs corrected);
+5. thrust (eq. pos4, or the lee / kar laws) and moment (eq. att8).
+
+Filter states are advanced over the step from the previous call with the previous inputs
+held (zero-order hold), then evaluated with the new inputs, so any step length, regular or
+not, is handled the same way. Time comes from ``state.t_s`` (the vehicle's clock).
+"""
+
+from __future__ import annotations
+
+import math
+
+from .attitude import AttitudeReferenceFilter, TimeStepError, desired_attitude, moment_law
+from .filters import PaperDerivativeFilters, ProjectionFilter
+from .gains import PaperGains
+from .linalg3 import Mat3
+from .position import PositionFeedback, PositionLoop
+from .thrust import thrust_axis_cosine, thrust_magnitude
+from .types import Command, ReferenceSample, VehicleState
+
+MAX_STEP_S = 0.5  # a longer gap between steps is a dead link, not a control step
+
+
+class PaperController:
+    """The paper's controller (with its named extensions off by default)."""
+
+    def __init__(self, mass_kg: float, inertia: Mat3, gains: PaperGains,
+                 control_period_s: float | None = None):
+        self.gains = gains
+        self.mass_kg = mass_kg
+        self.inertia = inertia
+        self.name = "paper" if gains.is_paper_form else "paper-ext"
+        self.position = PositionLoop(mass_kg, gains.k_alpha, gains.alpha_x, gains.alpha_f,
+                                     gains.stiffness_s2, gains.feedback)
+        self.attitude_filter = AttitudeReferenceFilter(gains.gamma3_s, gains.gamma4_s)
+        if control_period_s is not None:
+            self.attitude_filter.check_time_step(control_period_s)
+        if gains.estimator == "paper":
+            self.filters: PaperDerivativeFilters | None = PaperDerivativeFilters(
+                gains.gamma1_s, gains.gamma2_s, gains.gamma21_s, gains.h2_m_s2, gains.eps0)
+            self.projection = self.filters.projection
+            self.kalman = None
+        else:
+            from .derivative_sources import KalmanDerivatives
+
+            k = gains.kalman
+            self.filters = None
+            self.projection = ProjectionFilter(gains.h2_m_s2, gains.eps0)
+            self.kalman = KalmanDerivatives(k.snap_psd, k.measurement_sigma_m, k.yaw_acc_psd,
+                                            k.yaw_sigma_rad)
+        self.diagnostics: dict = {}
+        self.reset()
+
+    @property
+    def description(self) -> dict:
+        """What this controller flies: estimator, stiffness, feedback, thrust law."""
+        g = self.gains
+        return {
+            "controller": self.name,
+            "estimator": "paper-filters" if g.estimator == "paper" else "kalman",
+            "position_stiffness_s2": g.stiffness_s2,
+            "position_feedback": g.feedback.value,
+            "thrust_law": g.thrust_law.value,
+        }
+
+    def reset(self) -> None:
+        self._t_prev: float | None = None
+        self._r_c_prev: Mat3 | None = None
+        self._acc_est_held = (0.0, 0.0, 0.0)
+        self.position.reset()
+        if self.filters is not None:
+            self.filters.reset()
+        else:
+            self.projection.reset()
+            self.kalman.reset()
+        self.attitude_filter.initialised = False
+        self.heading_held_count = 0
+
+    def step(self, state: VehicleState, reference: ReferenceSample) -> Command:
+        t = state.t_s
+        if self._t_prev is None:
+            dt = 0.0
+        else:
+            dt = t - self._t_prev
+            if not 0.0 <= dt <= MAX_STEP_S:
+                raise TimeStepError(
+                    f"control step of {dt:.6f} s (from t = {self._t_prev:.6f} to {t:.6f} s) "
+                    f"is outside [0, {MAX_STEP_S}] s: time went backwards or the state stream "
+                    "stopped; reset the controller")
+        self._t_prev = t
+        g = self.gains
+        x_d = reference.pos_ned_m
+
+        # 1. reference derivative estimates (eqs. pos6-pos12)
+        if self.filters is not None:
+            g1 = self.filters.update(dt, x_d)
+            v_d_est = self.filters.g_xd
+        else:  # extension: Kalman estimates feed the projection filter (eq. pos11)
+            est = self.kalman.estimate(t, reference)
+            v_d_est = est.vel_ned_m_s
+            if dt > 0.0:
+                k = -math.expm1(-dt / g.gamma21_s)  # exact for the held estimate
+                a, g1p = self._acc_est_held, self.projection.g1
+                self.projection.apply_increment(k * (a[0] - g1p[0]), k * (a[1] - g1p[1]),
+                                                k * (a[2] - g1p[2]))
+            self._acc_est_held = est.acc_ned_m_s2
+            g1 = self.projection.g1
+
+        # 2. position loop (eqs. pos1-pos5)
+        x = state.pos_ned_m
+        e_x = (x[0] - x_d[0], x[1] - x_d[1], x[2] - x_d[2])  # eq. (pos1)
+        th = (math.tanh(e_x[0]), math.tanh(e_x[1]), math.tanh(e_x[2]))
+        e_v = None
+        if g.feedback is PositionFeedback.VELOCITY:
+            v = state.vel_ned_m_s
+            e_v = (v[0] - v_d_est[0], v[1] - v_d_est[1], v[2] - v_d_est[2])
+        eta = self.position.update(dt, e_x, th, e_v)  # eqs. (pos2)-(pos3)
+        f_d = self.position.virtual_control(g1, th, eta)  # eq. (pos5)
+
+        # 3. desired attitude (eq. Rc)
+        r_c, held = desired_attitude(f_d, reference.yaw_rad, self._r_c_prev)
+        self.heading_held_count += held
+
+        # 4. auxiliary SO(3) filter (eqs. att3-att4), R_c held over the past step
+        att = self.attitude_filter
+        if not att.initialised:
+            att.reset(r_c)
+        elif dt > 0.0:
+            att.advance(dt, self._r_c_prev)
+        self._r_c_prev = r_c
+        r_d, omega_d = att.R_d, att.omega_d
+        omega_d_dot, e_r_dc = att.acceleration(r_d, omega_d, r_c)
+
+        # 5. thrust (eq. pos4) and moment (eq. att8)
+        r = state.R_body_to_ned
+        f_d_norm = math.sqrt(f_d[0] * f_d[0] + f_d[1] * f_d[1] + f_d[2] * f_d[2])
+        cos_c = thrust_axis_cosine((r_c[2], r_c[5], r_c[8]), r)
+        thrust = thrust_magnitude(g.thrust_law, f_d_norm, cos_c)
+        moment, e_r, e_w = moment_law(r, state.omega_frd_rad_s, r_d, omega_d, omega_d_dot,
+                                      self.inertia, g.k_R_N_m, g.k_Omega_N_m_s)
+        self.diagnostics = {
+            "e_x": e_x, "eta": eta, "v_d_est": v_d_est, "g1": g1, "f_d": f_d,
+            "R_c": r_c, "e_R": e_r, "e_Omega": e_w, "e_R_dc": e_r_dc,
+            "omega_d_dot": omega_d_dot, "thrust_axis_cos": cos_c,
+        }
+        return Command(t, thrust, moment, r_d, omega_d, f_d)

@@ -1,0 +1,72 @@
+"""Value types shared by every controller, the simulator and (later) the MAVLink link.
+
+Frames and units follow DESIGN.md: positions in local NED (m), ``R_body_to_ned`` maps body
+FRD to NED, body rates in FRD (rad/s), thrust along -z_B (N), moments in body FRD (N m).
+Vectors are ``Vec3`` tuples and rotations ``Mat3`` row-major tuples (see ``linalg3``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from .linalg3 import Mat3, Vec3
+
+
+@dataclass(frozen=True, slots=True)
+class VehicleState:
+    """The vehicle's state at time ``t_s`` of the vehicle's clock."""
+
+    t_s: float
+    pos_ned_m: Vec3
+    vel_ned_m_s: Vec3
+    R_body_to_ned: Mat3  # noqa: N815 - rotation named by its frames
+    omega_frd_rad_s: Vec3
+
+
+@dataclass(frozen=True, slots=True)
+class ReferenceSample:
+    """The newest reference sample known at control time.
+
+    Only position and heading: no derivative of the reference ever reaches the paper's
+    controller (DESIGN.md). ``t_s`` is when the sample was taken; ``is_new`` says whether it
+    arrived since the previous control step.
+    """
+
+    t_s: float
+    pos_ned_m: Vec3
+    yaw_rad: float
+    is_new: bool = True
+
+
+@dataclass(frozen=True, slots=True)
+class ReferenceDerivatives:
+    """Derivatives of the reference, for baselines only (exact, or estimated by a baseline).
+
+    Position derivatives in NED (m/s^n); heading derivatives in rad/s^n.
+    """
+
+    pos_ned_m: Vec3
+    vel_ned_m_s: Vec3
+    acc_ned_m_s2: Vec3
+    jerk_ned_m_s3: Vec3
+    snap_ned_m_s4: Vec3
+    yaw_rad: float
+    yaw_rate_rad_s: float
+    yaw_acc_rad_s2: float
+
+
+@dataclass(frozen=True, slots=True)
+class Command:
+    """What a controller asks of the vehicle at one step.
+
+    ``thrust_N`` and ``moment_frd_Nm`` are the commanded values before any actuator
+    saturation; ``R_d`` and ``omega_d_frd_rad_s`` the attitude being tracked (for the
+    attitude-target output); ``thrust_vector_ned_N`` the virtual control f_d.
+    """
+
+    t_s: float
+    thrust_N: float  # noqa: N815
+    moment_frd_Nm: Vec3  # noqa: N815
+    R_d: Mat3  # noqa: N815
+    omega_d_frd_rad_s: Vec3
+    thrust_vector_ned_N: Vec3  # noqa: N815

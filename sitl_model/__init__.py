@@ -1,0 +1,1 @@
+"""Built-in SITL vehicle: multirotor physics, mixer and (later) MAVLink autopilot emulation."""

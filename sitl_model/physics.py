@@ -1,0 +1,464 @@
+"""Rigid-body multirotor physics, eqs. (dyn1)-(dyn4), driven by per-rotor thrusts.
+
+    x' = v                                   (dyn1)   NED position, m
+    m v' = m g e3 - f R e3 + F               (dyn2)   F: drag and external forces, NED
+    R' = R hat(Omega)                        (dyn3)   R: body FRD -> NED
+    J Omega' = -Omega x J Omega + M          (dyn4)   M: rotor and external moments, body FRD
+
+with ``(f, M_rotors) = Gamma T`` for the rotor thrusts ``T`` (``VehicleModel.mixing_matrix``).
+:func:`rigid_body_derivatives` states these once as a pure function; the stepper below is a
+fast, inlined integrator of the same equations (tests check it against that function).
+
+Integrator: a symmetric, second-order splitting (Strang) in which ``R`` is only ever multiplied
+by exact rotations, so it stays on SO(3) to round-off:
+
+1. translation, velocity Verlet: ``v += h/2 a_n``, ``x += h v``; the closing half kick
+   ``v += h/2 a_{n+1}`` is implicit in ``v`` through the (linear) drag and solved exactly,
+   i.e. the trapezoidal rule on the velocity;
+2. rotation, in the principal axes of ``J`` with body angular momentum ``Pi = J Omega``:
+   a torque kick ``Pi += h/2 M_n``, then the torque-free body split into rotations about its
+   principal axes (Dullweber, Leimkuhler and McLachlan, 1997), each an exact rotation of
+   ``R`` and ``Pi``:  axis 1 (h/2), axis 2 (h/2), axis 3 (h), axis 2 (h/2), axis 1 (h/2);
+   then ``Pi += h/2 M_{n+1}``.
+
+Torque-free, this conserves the world angular momentum ``R J Omega`` to round-off and the
+kinetic energy to ``O(h^2)`` without drift (the scheme is symplectic).
+
+Motors: each rotor's thrust follows its command through a first-order lag with the vehicle's
+``motor_time_constant_s``, discretized exactly (``exp(-h / tau)``); all rotors share ``tau``,
+so the lag acts on the wrench ``Gamma T`` directly and a step costs the same for any rotor
+count. Commands are held between calls (zero-order hold).
+
+Ground contact is not modelled yet. Extension points: :meth:`set_external_wrench` (a force in
+NED and a moment in FRD held like the rotor commands), and :meth:`_integrate`, which a
+subclass may override (e.g. integrate one step, then resolve contact).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+from companion.control.constants import GRAVITY_M_S2
+from companion.control.linalg3 import (
+    IDENTITY,
+    ZERO3,
+    Mat3,
+    Vec3,
+    add,
+    cross,
+    mat_mul,
+    mat_t_vec,
+    mat_vec,
+    scale,
+    transpose,
+)
+from companion.control.so3 import hat, orthonormality_error
+from companion.control.types import VehicleState
+
+from .vehicle import VehicleModel
+
+WindInput = Vec3 | Callable[[float], Vec3]
+
+
+@dataclass(frozen=True, slots=True)
+class RigidBodyState:
+    """The simulated body. ``rotor_thrusts_N`` empty means all rotors at zero thrust."""
+
+    pos_ned_m: Vec3 = ZERO3
+    vel_ned_m_s: Vec3 = ZERO3
+    R_body_to_ned: Mat3 = IDENTITY  # noqa: N815 - rotation named by its frames
+    omega_frd_rad_s: Vec3 = ZERO3
+    rotor_thrusts_N: tuple[float, ...] = ()
+
+
+def rigid_body_derivatives(
+    mass_kg: float,
+    inertia_kg_m2: Mat3,
+    inertia_inv: Mat3,
+    vel_ned_m_s: Vec3,
+    R_body_to_ned: Mat3,  # noqa: N803
+    omega_frd_rad_s: Vec3,
+    thrust_N: float,
+    moment_Nm: Vec3,
+    force_ned_N: Vec3 = ZERO3,
+) -> tuple[Vec3, Vec3, Mat3, Vec3]:
+    """``(x', v', R', Omega')`` of eqs. (dyn1)-(dyn4). Pure: no state, no side effects.
+
+    ``force_ned_N`` is any force besides gravity and thrust (drag, contact), in NED.
+    """
+    r = R_body_to_ned
+    w = omega_frd_rad_s
+    s = thrust_N / mass_kg
+    v_dot = (
+        force_ned_N[0] / mass_kg - s * r[2],
+        force_ned_N[1] / mass_kg - s * r[5],
+        GRAVITY_M_S2 + force_ned_N[2] / mass_kg - s * r[8],
+    )
+    r_dot = mat_mul(r, hat(w))
+    gyro = cross(w, mat_vec(inertia_kg_m2, w))
+    w_dot = mat_vec(inertia_inv, (moment_Nm[0] - gyro[0], moment_Nm[1] - gyro[1],
+                                  moment_Nm[2] - gyro[2]))
+    return vel_ned_m_s, v_dot, r_dot, w_dot
+
+
+class MultirotorPhysics:
+    """Integrates one multirotor at a fixed physics rate.
+
+    Parameters
+    ----------
+    vehicle : the vehicle model (mass, inertia, rotors, motor time constant, drag).
+    physics_rate_hz : rate of :meth:`advance` (Hz); one step is ``1 / physics_rate_hz`` s.
+    motor_lag : first-order rotor-thrust lag on (``vehicle.motor_time_constant_s``) or off
+        (rotor thrust equals its command).
+    drag : apply the vehicle's linear drag ``-c (v - wind)`` (N).
+    wind_ned_m_s : wind velocity in NED (m/s), a constant vector or a function of time (s).
+    initial_state : the state at ``t = 0`` (default: at rest at the origin, level, motors off).
+    """
+
+    def __init__(
+        self,
+        vehicle: VehicleModel,
+        *,
+        physics_rate_hz: float = 1000.0,
+        motor_lag: bool = True,
+        drag: bool = True,
+        wind_ned_m_s: WindInput = ZERO3,
+        initial_state: RigidBodyState | None = None,
+    ):
+        if not (math.isfinite(physics_rate_hz) and physics_rate_hz > 0.0):
+            raise ValueError(f"physics_rate_hz must be > 0, got {physics_rate_hz!r}")
+        self.vehicle = vehicle
+        self.physics_rate_hz = float(physics_rate_hz)
+        self.dt_s = 1.0 / self.physics_rate_hz
+        self._n = vehicle.rotor_count
+        self._max_thrust = tuple(r.max_thrust_N for r in vehicle.rotors)
+        self._inv_mass = 1.0 / vehicle.mass_kg
+        self._drag_k = vehicle.drag_coefficient_N_per_m_s / vehicle.mass_kg if drag else 0.0
+        tau = vehicle.motor_time_constant_s
+        self._tau = tau if (motor_lag and tau > 0.0) else 0.0
+        self._decay_per_step = self._decay_factor(self.dt_s)
+        # Principal frame P of J: R_p = R Q, Pi = diag(moments) Omega_p, Omega = Q Omega_p.
+        moments, q = vehicle.principal_inertia
+        self._moments = moments
+        self._inv_moments = (1.0 / moments[0], 1.0 / moments[1], 1.0 / moments[2])
+        self._q = q
+        self._q_is_identity = q == IDENTITY
+        self._thrust_dir_p = (q[6], q[7], q[8])  # Q^T e3: body z axis in the principal frame
+        self._mix_p = tuple(
+            (c[0], *mat_t_vec(q, (c[1], c[2], c[3])))
+            for c in (r.mixing_column for r in vehicle.rotors)
+        )
+        if callable(wind_ned_m_s):
+            self._wind_fn: Callable[[float], Vec3] | None = wind_ned_m_s
+        else:
+            self._wind_fn = None
+            self._wind = tuple(float(c) for c in wind_ned_m_s)
+        self._ext_acc: Vec3 = ZERO3  # external force / m, NED
+        self._ext_moment_p: Vec3 = ZERO3  # external moment, principal frame
+        self._pending_s = 0.0
+        self._t = 0.0
+        self.set_state(initial_state or RigidBodyState())
+
+    # --- state ----------------------------------------------------------------------------
+
+    def set_state(self, state: RigidBodyState) -> None:
+        """Put the body in ``state``; its rotor thrusts become the commands too (motors at
+        steady state). ``R_body_to_ned`` must be a rotation (to 1e-9)."""
+        err = orthonormality_error(state.R_body_to_ned)
+        if not err < 1e-9:
+            raise ValueError(f"R_body_to_ned is not a rotation (|R^T R - I| = {err:g})")
+        self._x = tuple(float(c) for c in state.pos_ned_m)
+        self._v = tuple(float(c) for c in state.vel_ned_m_s)
+        r_p = mat_mul(state.R_body_to_ned, self._q)
+        w_p = mat_t_vec(self._q, state.omega_frd_rad_s)
+        self._rp = tuple(float(c) for c in r_p)
+        self._pi = tuple(float(m * w) for m, w in zip(self._moments, w_p, strict=True))
+        if self._wind_fn is not None:
+            self._wind = tuple(float(c) for c in self._wind_fn(self._t))
+        thrusts = state.rotor_thrusts_N or (0.0,) * self._n
+        self._set_motors(self._saturate(thrusts), steady=True)
+
+    @property
+    def time_s(self) -> float:
+        """Simulated time since construction (s)."""
+        return self._t
+
+    @property
+    def state(self) -> RigidBodyState:
+        return RigidBodyState(
+            self._x, self._v, self.R_body_to_ned, self.omega_frd_rad_s, self.rotor_thrusts_N
+        )
+
+    def vehicle_state(self) -> VehicleState:
+        """The state as the controllers see it, stamped with the simulated time."""
+        return VehicleState(self._t, self._x, self._v, self.R_body_to_ned, self.omega_frd_rad_s)
+
+    @property
+    def pos_ned_m(self) -> Vec3:
+        return self._x
+
+    @property
+    def vel_ned_m_s(self) -> Vec3:
+        return self._v
+
+    @property
+    def R_body_to_ned(self) -> Mat3:  # noqa: N802 - rotation named by its frames
+        return self._rp if self._q_is_identity else mat_mul(self._rp, transpose(self._q))
+
+    @property
+    def omega_frd_rad_s(self) -> Vec3:
+        i0, i1, i2 = self._inv_moments
+        p0, p1, p2 = self._pi
+        w_p = (p0 * i0, p1 * i1, p2 * i2)
+        return w_p if self._q_is_identity else mat_vec(self._q, w_p)
+
+    @property
+    def rotor_thrusts_N(self) -> tuple[float, ...]:
+        """Actual rotor thrusts now (N): the commands once the motor lag has settled."""
+        d = self._decay
+        return tuple(c + (t0 - c) * d for c, t0 in zip(self._cmd, self._thr0, strict=True))
+
+    @property
+    def rotor_commands_N(self) -> tuple[float, ...]:
+        """Commanded rotor thrusts (N), after saturation."""
+        return self._cmd
+
+    def rotor_wrench(self) -> tuple[float, Vec3]:
+        """``(f (N), M (N m, body FRD))`` the rotors produce now."""
+        return self.vehicle.wrench_from_thrusts(self.rotor_thrusts_N)
+
+    def acceleration_ned_m_s2(self) -> Vec3:
+        """Acceleration ``v'`` (m/s^2, NED) at the current state and inputs."""
+        f, _ = self.rotor_wrench()
+        r = self.R_body_to_ned
+        s = f * self._inv_mass
+        k = self._drag_k
+        ax, ay, az = self._ext_acc
+        (v0, v1, v2), (w0, w1, w2) = self._v, self._wind
+        return (
+            ax - s * r[2] - k * (v0 - w0),
+            ay - s * r[5] - k * (v1 - w1),
+            GRAVITY_M_S2 + az - s * r[8] - k * (v2 - w2),
+        )
+
+    def specific_force_frd_m_s2(self) -> Vec3:
+        """What an ideal accelerometer reads now: ``R^T (v' - g e3)`` (m/s^2, body FRD);
+        ``(0, 0, -g)`` in hover."""
+        a = self.acceleration_ned_m_s2()
+        return mat_t_vec(self.R_body_to_ned, (a[0], a[1], a[2] - GRAVITY_M_S2))
+
+    # --- inputs ---------------------------------------------------------------------------
+
+    def set_rotor_commands(self, thrusts_N: Sequence[float]) -> tuple[float, ...]:
+        """Command each rotor's thrust (N); each is saturated to ``[0, max_thrust_N]``.
+
+        Returns the saturated commands. With motor lag the thrusts approach them with the
+        motor time constant; without, they take effect for the next step at once.
+        """
+        cmd = self._saturate(thrusts_N)
+        self._set_motors(cmd, steady=self._tau == 0.0)
+        return cmd
+
+    def set_wrench(self, thrust_N: float, moment_Nm: Vec3) -> tuple[float, Vec3]:
+        """Command a total thrust (N) and body moment (N m) through the allocation ``Gamma^-1``.
+
+        Each rotor is saturated to ``[0, max_thrust_N]`` on its own, which can change the
+        moment (and thrust) actually produced: returns the realized ``(f, M)`` of the
+        saturated commands (the steady-state wrench, once the motor lag has settled).
+        """
+        cmd = self.set_rotor_commands(self.vehicle.rotor_thrusts_for(thrust_N, moment_Nm))
+        return self.vehicle.wrench_from_thrusts(cmd)
+
+    def set_external_wrench(self, force_ned_N: Vec3 = ZERO3, moment_frd_Nm: Vec3 = ZERO3) -> None:
+        """A force (N, NED, at the centre of mass) and moment (N m, body FRD) added to the
+        rotors' until changed (e.g. contact, payload, a gust)."""
+        self._ext_acc = scale(self._inv_mass, tuple(float(c) for c in force_ned_N))
+        self._ext_moment_p = mat_t_vec(self._q, tuple(float(c) for c in moment_frd_Nm))
+
+    def _saturate(self, thrusts_N: Sequence[float]) -> tuple[float, ...]:
+        if len(thrusts_N) != self._n:
+            raise ValueError(f"expected {self._n} rotor thrusts, got {len(thrusts_N)}")
+        out = []
+        for i, (t, top) in enumerate(zip(thrusts_N, self._max_thrust, strict=True)):
+            t = float(t)
+            if not math.isfinite(t):
+                raise ValueError(f"rotor {i + 1} thrust command is not finite: {t!r}")
+            out.append(min(max(t, 0.0), top))
+        return tuple(out)
+
+    def _set_motors(self, cmd: tuple[float, ...], *, steady: bool) -> None:
+        """New commands; ``steady``: the thrusts jump to them (no lag or a state reset)."""
+        w_cmd = self._principal_wrench(cmd)
+        if steady:
+            self._thr0, w_now = cmd, w_cmd
+        else:
+            self._thr0 = self.rotor_thrusts_N
+            d = self._decay
+            w_now = tuple(c + dw * d for c, dw in zip(self._w_cmd, self._w_delta, strict=True))
+        self._cmd = cmd
+        self._w_cmd = w_cmd
+        self._w_delta = tuple(a - b for a, b in zip(w_now, w_cmd, strict=True))
+        self._decay = 1.0  # current thrust = cmd + (thr0 - cmd) * decay
+
+    def _principal_wrench(self, thrusts: tuple[float, ...]) -> tuple[float, float, float, float]:
+        """``(f, M_p)``: total thrust and the rotor moment in the principal frame."""
+        f = m0 = m1 = m2 = 0.0
+        for (c0, c1, c2, c3), t in zip(self._mix_p, thrusts, strict=True):
+            f += c0 * t
+            m0 += c1 * t
+            m1 += c2 * t
+            m2 += c3 * t
+        return f, m0, m1, m2
+
+    def _decay_factor(self, h: float) -> float:
+        return math.exp(-h / self._tau) if self._tau > 0.0 else 0.0
+
+    # --- time -----------------------------------------------------------------------------
+
+    def step(self, dt: float | None = None) -> None:
+        """Advance one step of ``dt`` s (default: one physics period)."""
+        h = self.dt_s if dt is None else float(dt)
+        if not (math.isfinite(h) and h > 0.0):
+            raise ValueError(f"dt must be > 0, got {dt!r}")
+        self._integrate(1, h)
+
+    def advance(self, duration_s: float) -> int:
+        """Advance by ``duration_s`` in whole physics periods; returns the steps taken.
+
+        The remainder that does not fill a period is carried to the next call, so the
+        simulated time tracks the sum of all durations to within one period.
+        """
+        if not (math.isfinite(duration_s) and duration_s >= 0.0):
+            raise ValueError(f"duration_s must be >= 0, got {duration_s!r}")
+        pending = self._pending_s + duration_s
+        n = int(pending * self.physics_rate_hz + 1e-9)  # floor, forgiving float round-off
+        self._pending_s = max(pending - n * self.dt_s, 0.0)
+        self._integrate(n, self.dt_s)
+        return n
+
+    def _integrate(self, n: int, h: float) -> None:
+        """``n`` steps of ``h`` s (the scheme of the module docstring), in plain floats."""
+        if n <= 0:
+            return
+        cos, sin = math.cos, math.sin
+        g = GRAVITY_M_S2
+        hh = 0.5 * h
+        lag = self._decay_per_step if h == self.dt_s else self._decay_factor(h)
+        inv_m, k = self._inv_mass, self._drag_k
+        den = 1.0 / (1.0 + hh * k)
+        q0, q1, q2 = self._thrust_dir_p
+        i0, i1, i2 = self._inv_moments
+        c0, c1, c2 = hh * i0, hh * i1, h * i2  # rotation angle per unit Pi_i of each sub-step
+        fc, mc0, mc1, mc2 = self._w_cmd
+        fd, md0, md1, md2 = self._w_delta
+        ea0, ea1, ea2 = self._ext_acc
+        em0, em1, em2 = self._ext_moment_p
+        mc0 += em0
+        mc1 += em1
+        mc2 += em2
+        ea2 += g
+        wind_fn = self._wind_fn
+        w0, w1, w2 = self._wind
+        x0, x1, x2 = self._x
+        v0, v1, v2 = self._v
+        r0, r1, r2, r3, r4, r5, r6, r7, r8 = self._rp
+        p0, p1, p2 = self._pi
+        decay = self._decay
+        t = t_start = self._t
+        # wrench and acceleration at the start of the first step
+        f = fc + fd * decay
+        m0, m1, m2 = mc0 + md0 * decay, mc1 + md1 * decay, mc2 + md2 * decay
+        s = f * inv_m
+        a0 = ea0 - s * (r0 * q0 + r1 * q1 + r2 * q2) - k * (v0 - w0)
+        a1 = ea1 - s * (r3 * q0 + r4 * q1 + r5 * q2) - k * (v1 - w1)
+        a2 = ea2 - s * (r6 * q0 + r7 * q1 + r8 * q2) - k * (v2 - w2)
+        for _ in range(n):
+            # translation: half kick, drift
+            v0 += hh * a0
+            v1 += hh * a1
+            v2 += hh * a2
+            x0 += h * v0
+            x1 += h * v1
+            x2 += h * v2
+            # rotation: half torque kick
+            p0 += hh * m0
+            p1 += hh * m1
+            p2 += hh * m2
+            # free body: R <- R exp(th e1^), Pi <- exp(-th e1^) Pi, axis 1, h/2
+            th = c0 * p0
+            c, sn = cos(th), sin(th)
+            r1, r2 = c * r1 + sn * r2, c * r2 - sn * r1
+            r4, r5 = c * r4 + sn * r5, c * r5 - sn * r4
+            r7, r8 = c * r7 + sn * r8, c * r8 - sn * r7
+            p1, p2 = c * p1 + sn * p2, c * p2 - sn * p1
+            # axis 2, h/2
+            th = c1 * p1
+            c, sn = cos(th), sin(th)
+            r0, r2 = c * r0 - sn * r2, c * r2 + sn * r0
+            r3, r5 = c * r3 - sn * r5, c * r5 + sn * r3
+            r6, r8 = c * r6 - sn * r8, c * r8 + sn * r6
+            p0, p2 = c * p0 - sn * p2, c * p2 + sn * p0
+            # axis 3, h
+            th = c2 * p2
+            c, sn = cos(th), sin(th)
+            r0, r1 = c * r0 + sn * r1, c * r1 - sn * r0
+            r3, r4 = c * r3 + sn * r4, c * r4 - sn * r3
+            r6, r7 = c * r6 + sn * r7, c * r7 - sn * r6
+            p0, p1 = c * p0 + sn * p1, c * p1 - sn * p0
+            # axis 2, h/2
+            th = c1 * p1
+            c, sn = cos(th), sin(th)
+            r0, r2 = c * r0 - sn * r2, c * r2 + sn * r0
+            r3, r5 = c * r3 - sn * r5, c * r5 + sn * r3
+            r6, r8 = c * r6 - sn * r8, c * r8 + sn * r6
+            p0, p2 = c * p0 - sn * p2, c * p2 + sn * p0
+            # axis 1, h/2
+            th = c0 * p0
+            c, sn = cos(th), sin(th)
+            r1, r2 = c * r1 + sn * r2, c * r2 - sn * r1
+            r4, r5 = c * r4 + sn * r5, c * r5 - sn * r4
+            r7, r8 = c * r7 + sn * r8, c * r8 - sn * r7
+            p1, p2 = c * p1 + sn * p2, c * p2 - sn * p1
+            # motors (exact first-order lag), inputs at the end of the step
+            decay *= lag
+            t += h
+            if wind_fn is not None:
+                w0, w1, w2 = wind_fn(t)
+            f = fc + fd * decay
+            m0, m1, m2 = mc0 + md0 * decay, mc1 + md1 * decay, mc2 + md2 * decay
+            # rotation: closing half torque kick
+            p0 += hh * m0
+            p1 += hh * m1
+            p2 += hh * m2
+            # translation: closing half kick, implicit in the linear drag
+            s = f * inv_m
+            b0 = ea0 - s * (r0 * q0 + r1 * q1 + r2 * q2) + k * w0
+            b1 = ea1 - s * (r3 * q0 + r4 * q1 + r5 * q2) + k * w1
+            b2 = ea2 - s * (r6 * q0 + r7 * q1 + r8 * q2) + k * w2
+            v0 = (v0 + hh * b0) * den
+            v1 = (v1 + hh * b1) * den
+            v2 = (v2 + hh * b2) * den
+            a0, a1, a2 = b0 - k * v0, b1 - k * v1, b2 - k * v2
+        self._x = (x0, x1, x2)
+        self._v = (v0, v1, v2)
+        self._rp = (r0, r1, r2, r3, r4, r5, r6, r7, r8)
+        self._pi = (p0, p1, p2)
+        self._wind = (w0, w1, w2)
+        self._decay = decay
+        self._t = t_start + n * h
+
+
+def world_angular_momentum(R_body_to_ned: Mat3, inertia_kg_m2: Mat3, omega: Vec3) -> Vec3:  # noqa: N803
+    """``R J Omega`` (kg m^2/s, NED): conserved when no moment acts."""
+    return mat_vec(R_body_to_ned, mat_vec(inertia_kg_m2, omega))
+
+
+__all__ = [
+    "MultirotorPhysics",
+    "RigidBodyState",
+    "rigid_body_derivatives",
+    "world_angular_momentum",
+    "add",
+]
