@@ -40,20 +40,9 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
+from companion.control import linalg3 as la
 from companion.control.constants import GRAVITY_M_S2
-from companion.control.linalg3 import (
-    IDENTITY,
-    ZERO3,
-    Mat3,
-    Vec3,
-    add,
-    cross,
-    mat_mul,
-    mat_t_vec,
-    mat_vec,
-    scale,
-    transpose,
-)
+from companion.control.linalg3 import IDENTITY, ZERO3, Mat3, Vec3
 from companion.control.so3 import hat, orthonormality_error
 from companion.control.types import VehicleState
 
@@ -96,9 +85,9 @@ def rigid_body_derivatives(
         force_ned_N[1] / mass_kg - s * r[5],
         GRAVITY_M_S2 + force_ned_N[2] / mass_kg - s * r[8],
     )
-    r_dot = mat_mul(r, hat(w))
-    gyro = cross(w, mat_vec(inertia_kg_m2, w))
-    w_dot = mat_vec(inertia_inv, (moment_Nm[0] - gyro[0], moment_Nm[1] - gyro[1],
+    r_dot = la.mat_mul(r, hat(w))
+    gyro = la.cross(w, la.mat_vec(inertia_kg_m2, w))
+    w_dot = la.mat_vec(inertia_inv, (moment_Nm[0] - gyro[0], moment_Nm[1] - gyro[1],
                                   moment_Nm[2] - gyro[2]))
     return vel_ned_m_s, v_dot, r_dot, w_dot
 
@@ -146,10 +135,6 @@ class MultirotorPhysics:
         self._q = q
         self._q_is_identity = q == IDENTITY
         self._thrust_dir_p = (q[6], q[7], q[8])  # Q^T e3: body z axis in the principal frame
-        self._mix_p = tuple(
-            (c[0], *mat_t_vec(q, (c[1], c[2], c[3])))
-            for c in (r.mixing_column for r in vehicle.rotors)
-        )
         if callable(wind_ned_m_s):
             self._wind_fn: Callable[[float], Vec3] | None = wind_ned_m_s
         else:
@@ -164,15 +149,15 @@ class MultirotorPhysics:
     # --- state ----------------------------------------------------------------------------
 
     def set_state(self, state: RigidBodyState) -> None:
-        """Put the body in ``state``; its rotor thrusts become the commands too (motors at
-        steady state). ``R_body_to_ned`` must be a rotation (to 1e-9)."""
+        """Put the body in ``state``; its rotor thrusts (saturated to [0, max]) become the
+        commands too (motors at steady state). ``R_body_to_ned`` must be a rotation (to 1e-9)."""
         err = orthonormality_error(state.R_body_to_ned)
         if not err < 1e-9:
             raise ValueError(f"R_body_to_ned is not a rotation (|R^T R - I| = {err:g})")
         self._x = tuple(float(c) for c in state.pos_ned_m)
         self._v = tuple(float(c) for c in state.vel_ned_m_s)
-        r_p = mat_mul(state.R_body_to_ned, self._q)
-        w_p = mat_t_vec(self._q, state.omega_frd_rad_s)
+        r_p = la.mat_mul(state.R_body_to_ned, self._q)
+        w_p = la.mat_t_vec(self._q, state.omega_frd_rad_s)
         self._rp = tuple(float(c) for c in r_p)
         self._pi = tuple(float(m * w) for m, w in zip(self._moments, w_p, strict=True))
         if self._wind_fn is not None:
@@ -205,14 +190,14 @@ class MultirotorPhysics:
 
     @property
     def R_body_to_ned(self) -> Mat3:  # noqa: N802 - rotation named by its frames
-        return self._rp if self._q_is_identity else mat_mul(self._rp, transpose(self._q))
+        return self._rp if self._q_is_identity else la.mat_mul(self._rp, la.transpose(self._q))
 
     @property
     def omega_frd_rad_s(self) -> Vec3:
         i0, i1, i2 = self._inv_moments
         p0, p1, p2 = self._pi
         w_p = (p0 * i0, p1 * i1, p2 * i2)
-        return w_p if self._q_is_identity else mat_vec(self._q, w_p)
+        return w_p if self._q_is_identity else la.mat_vec(self._q, w_p)
 
     @property
     def rotor_thrusts_N(self) -> tuple[float, ...]:
@@ -247,7 +232,7 @@ class MultirotorPhysics:
         """What an ideal accelerometer reads now: ``R^T (v' - g e3)`` (m/s^2, body FRD);
         ``(0, 0, -g)`` in hover."""
         a = self.acceleration_ned_m_s2()
-        return mat_t_vec(self.R_body_to_ned, (a[0], a[1], a[2] - GRAVITY_M_S2))
+        return la.mat_t_vec(self.R_body_to_ned, (a[0], a[1], a[2] - GRAVITY_M_S2))
 
     # --- inputs ---------------------------------------------------------------------------
 
@@ -274,8 +259,8 @@ class MultirotorPhysics:
     def set_external_wrench(self, force_ned_N: Vec3 = ZERO3, moment_frd_Nm: Vec3 = ZERO3) -> None:
         """A force (N, NED, at the centre of mass) and moment (N m, body FRD) added to the
         rotors' until changed (e.g. contact, payload, a gust)."""
-        self._ext_acc = scale(self._inv_mass, tuple(float(c) for c in force_ned_N))
-        self._ext_moment_p = mat_t_vec(self._q, tuple(float(c) for c in moment_frd_Nm))
+        self._ext_acc = la.scale(self._inv_mass, tuple(float(c) for c in force_ned_N))
+        self._ext_moment_p = la.mat_t_vec(self._q, tuple(float(c) for c in moment_frd_Nm))
 
     def _saturate(self, thrusts_N: Sequence[float]) -> tuple[float, ...]:
         if len(thrusts_N) != self._n:
@@ -289,28 +274,18 @@ class MultirotorPhysics:
         return tuple(out)
 
     def _set_motors(self, cmd: tuple[float, ...], *, steady: bool) -> None:
-        """New commands; ``steady``: the thrusts jump to them (no lag or a state reset)."""
-        w_cmd = self._principal_wrench(cmd)
-        if steady:
-            self._thr0, w_now = cmd, w_cmd
-        else:
-            self._thr0 = self.rotor_thrusts_N
-            d = self._decay
-            w_now = tuple(c + dw * d for c, dw in zip(self._w_cmd, self._w_delta, strict=True))
-        self._cmd = cmd
-        self._w_cmd = w_cmd
-        self._w_delta = tuple(a - b for a, b in zip(w_now, w_cmd, strict=True))
-        self._decay = 1.0  # current thrust = cmd + (thr0 - cmd) * decay
+        """New commands; ``steady``: the thrusts jump to them (no lag, or a state reset)."""
+        thr0 = cmd if steady else self.rotor_thrusts_N
+        self._cmd, self._thr0 = cmd, thr0
+        self._decay = 1.0  # thrust now = cmd + (thr0 - cmd) * decay, decay *= exp(-h/tau)
+        self._w_cmd = self._principal_wrench(cmd)
+        w_now = self._principal_wrench(thr0)
+        self._w_delta = tuple(a - b for a, b in zip(w_now, self._w_cmd, strict=True))
 
     def _principal_wrench(self, thrusts: tuple[float, ...]) -> tuple[float, float, float, float]:
         """``(f, M_p)``: total thrust and the rotor moment in the principal frame."""
-        f = m0 = m1 = m2 = 0.0
-        for (c0, c1, c2, c3), t in zip(self._mix_p, thrusts, strict=True):
-            f += c0 * t
-            m0 += c1 * t
-            m1 += c2 * t
-            m2 += c3 * t
-        return f, m0, m1, m2
+        f, m = self.vehicle.wrench_from_thrusts(thrusts)
+        return (f, *la.mat_t_vec(self._q, m))
 
     def _decay_factor(self, h: float) -> float:
         return math.exp(-h / self._tau) if self._tau > 0.0 else 0.0
@@ -449,16 +424,3 @@ class MultirotorPhysics:
         self._decay = decay
         self._t = t_start + n * h
 
-
-def world_angular_momentum(R_body_to_ned: Mat3, inertia_kg_m2: Mat3, omega: Vec3) -> Vec3:  # noqa: N803
-    """``R J Omega`` (kg m^2/s, NED): conserved when no moment acts."""
-    return mat_vec(R_body_to_ned, mat_vec(inertia_kg_m2, omega))
-
-
-__all__ = [
-    "MultirotorPhysics",
-    "RigidBodyState",
-    "rigid_body_derivatives",
-    "world_angular_momentum",
-    "add",
-]

@@ -64,7 +64,7 @@ class Rotor:
 
 
 def thrust_fraction(u: float, curve_factor: float) -> float:
-    """``(1 - k) u + k u^2``: thrust over maximum thrust for a motor command ``u`` (clipped to [0, 1])."""
+    """``(1 - k) u + k u^2``: thrust / max thrust for a motor command ``u`` (clipped to [0, 1])."""
     u = min(max(u, 0.0), 1.0)
     return (1.0 - curve_factor) * u + curve_factor * u * u
 
@@ -119,12 +119,17 @@ class VehicleModel:
     @cached_property
     def inertia_inv(self) -> Mat3:
         """``J^-1`` (row-major ``Mat3``, 1/(kg m^2))."""
-        return tuple(float(v) for v in np.linalg.inv(np.reshape(self.inertia_kg_m2, (3, 3))).ravel())
+        inv = np.linalg.inv(np.reshape(self.inertia_kg_m2, (3, 3)))
+        return tuple(float(v) for v in inv.ravel())
+
+    @cached_property
+    def _mixing_columns(self) -> tuple[tuple[float, float, float, float], ...]:
+        return tuple(r.mixing_column for r in self.rotors)
 
     @cached_property
     def mixing_matrix(self) -> np.ndarray:
         """``Gamma`` (4 x n, read-only): rotor thrusts (N) -> ``[f (N), M_x, M_y, M_z (N m)]``."""
-        gamma = np.array([r.mixing_column for r in self.rotors], dtype=float).T
+        gamma = np.array(self._mixing_columns, dtype=float).T
         gamma.flags.writeable = False
         return gamma
 
@@ -172,8 +177,7 @@ class VehicleModel:
     def wrench_from_thrusts(self, thrusts_N) -> tuple[float, Vec3]:
         """``Gamma T``: ``(f (N), M (N m, body FRD))`` produced by rotor thrusts ``T``."""
         f = mx = my = mz = 0.0
-        for rotor, t in zip(self.rotors, thrusts_N, strict=True):
-            c0, c1, c2, c3 = rotor.mixing_column
+        for (c0, c1, c2, c3), t in zip(self._mixing_columns, thrusts_N, strict=True):
             f += c0 * t
             mx += c1 * t
             my += c2 * t
@@ -217,10 +221,13 @@ class VehicleModel:
             if len(r.position_frd_m) != 3 or not all(map(math.isfinite, r.position_frd_m)):
                 raise self._fail(f"{where}.position_frd_m", "expected 3 finite numbers in m")
             if not (math.isfinite(r.max_thrust_N) and r.max_thrust_N > 0.0):
-                raise self._fail(f"{where}.max_thrust_N", f"expected > 0 in N, got {r.max_thrust_N:g}")
+                raise self._fail(
+                    f"{where}.max_thrust_N", f"expected > 0 in N, got {r.max_thrust_N:g}"
+                )
             if not (math.isfinite(r.torque_coefficient_m) and r.torque_coefficient_m >= 0.0):
                 raise self._fail(
-                    f"{where}.torque_coefficient_m", f"expected >= 0 in m, got {r.torque_coefficient_m:g}"
+                    f"{where}.torque_coefficient_m",
+                    f"expected >= 0 in m, got {r.torque_coefficient_m:g}",
                 )
         rank = int(np.linalg.matrix_rank(self.mixing_matrix))
         if rank < 4:
@@ -311,7 +318,7 @@ def _read_inertia(fields: Fields) -> Mat3:
         if all(_is_number(v) for v in value):
             jx, jy, jz = (float(v) for v in value)
             return (jx, 0.0, 0.0, 0.0, jy, 0.0, 0.0, 0.0, jz)
-        if all(isinstance(r, list) and len(r) == 3 and all(_is_number(v) for v in r) for r in value):
+        if all(isinstance(r, list) and len(r) == 3 and all(map(_is_number, r)) for r in value):
             return tuple(float(v) for r in value for v in r)
     raise fields.error(
         "inertia_kg_m2",

@@ -23,7 +23,7 @@ constant V4 never increases. Both the e_R and the E terms change sign from the p
 
 Integration: the filter is stepped on the group, ``R_d <- R_d exp(h Omega_d)`` (att3), after
 ``Omega_d <- Omega_d + h Omega_d'`` (semi-implicit Euler), so R_d stays a rotation to
-round-off. Linearised, theta'' + c theta' + k theta = 0 with c = 1/g4 + 1/(2 g3) and
+round-off; R_c is interpolated along the geodesic over the step (first-order hold). Linearised, theta'' + c theta' + k theta = 0 with c = 1/g4 + 1/(2 g3) and
 k = 1/2 + 1/(2 g3 g4); a step h is taken only with h c <= 0.7 and h sqrt(k) <= 0.7, sub-stepping
 otherwise (the discrete map is stable for h c < 2 and h^2 k < 4 - 2 h c).
 """
@@ -36,6 +36,7 @@ from . import so3
 from .linalg3 import IDENTITY, Mat3, Vec3, cross, mat_mul, mat_t_mul, mat_vec
 
 HEADING_SINGULAR_SIN = 0.02  # |x_Bd x z_Bc| below this: heading held (about 1.1 degrees)
+HEADING_TURN_RATE_RAD_S = 2.0 * math.pi  # fastest turn of R_c about z_Bc (see desired_attitude)
 SUBSTEP_LIMIT = 0.7  # h c and h sqrt(k) of the linearised filter, per sub-step
 MAX_SUBSTEPS = 16  # a control period needing more is refused at construction
 
@@ -44,14 +45,23 @@ class TimeStepError(ValueError):
     """A filter's constants cannot be integrated stably at the requested time step."""
 
 
-def desired_attitude(f_d: Vec3, yaw_rad: float, previous: Mat3 | None) -> tuple[Mat3, bool]:
+def desired_attitude(f_d: Vec3, yaw_rad: float, previous: Mat3 | None,
+                     max_turn_rad: float = math.inf) -> tuple[Mat3, bool]:
     """R_c of eq. (Rc) from the virtual control f_d (N, NED) and the heading psi_d (rad).
 
-    Returns (R_c, heading_held). The footnote's singularity, x_Bd parallel to z_Bc, leaves the
-    heading undefined: when |x_Bd x z_Bc| < HEADING_SINGULAR_SIN the previous R_c's x axis
-    replaces x_Bd. That axis lies in the plane of x_Bd and the previous z_Bc, so R_c is
-    continuous where the rule switches on and off, and stays a rotation throughout. If f_d
-    vanishes (which Lemma 1's gain condition excludes) the previous thrust axis is kept.
+    Returns (R_c, heading_held). Behaviour at the footnote's singularity (x_Bd parallel to
+    z_Bc, where the heading is undefined), given the previous R_c:
+
+    - when |x_Bd x z_Bc| < HEADING_SINGULAR_SIN the previous R_c's x axis replaces x_Bd (the
+      heading is held); that axis lies in the plane of x_Bd and the previous z_Bc, so R_c is
+      continuous where the hold begins;
+    - passing through the singularity reverses the heading's projection on the plane normal to
+      z_Bc, so the frame of eq. (Rc) turns by up to 180 degrees about z_Bc. R_c turns about
+      z_Bc by at most ``max_turn_rad`` per call (the caller passes a rate times the step), so
+      it stays continuous and reacquires the heading at a bounded rate. Away from the
+      singularity the limit never binds for any reasonable heading rate.
+
+    If f_d vanishes (which Lemma 1's gain condition excludes) the previous thrust axis is kept.
     """
     fx, fy, fz = f_d
     n = math.sqrt(fx * fx + fy * fy + fz * fz)
@@ -59,18 +69,32 @@ def desired_attitude(f_d: Vec3, yaw_rad: float, previous: Mat3 | None) -> tuple[
         z = (fx / n, fy / n, fz / n)
     else:
         z = (previous[2], previous[5], previous[8]) if previous is not None else (0.0, 0.0, 1.0)
-    x_bd = (math.cos(yaw_rad), math.sin(yaw_rad), 0.0)
-    c = cross(x_bd, z)
+    c = cross((math.cos(yaw_rad), math.sin(yaw_rad), 0.0), z)
     s = math.sqrt(c[0] * c[0] + c[1] * c[1] + c[2] * c[2])
     held = s < HEADING_SINGULAR_SIN
-    if held:
-        x_prev = (previous[0], previous[3], previous[6]) if previous is not None else (
-            (0.0, 0.0, 1.0) if abs(z[2]) < 0.9 else (1.0, 0.0, 0.0))
-        c = cross(x_prev, z)
+    if previous is not None:
+        # the frame continuing the previous one: y from the previous x axis
+        cp = cross((previous[0], previous[3], previous[6]), z)
+        sp = math.sqrt(cp[0] * cp[0] + cp[1] * cp[1] + cp[2] * cp[2])
+        if sp > 1e-9:
+            y_cont = (-cp[0] / sp, -cp[1] / sp, -cp[2] / sp)
+            if held:
+                c, s = cp, sp
+            else:
+                y = (-c[0] / s, -c[1] / s, -c[2] / s)
+                cos_t = y_cont[0] * y[0] + y_cont[1] * y[1] + y_cont[2] * y[2]
+                zy = cross(z, y_cont)
+                sin_t = zy[0] * y[0] + zy[1] * y[1] + zy[2] * y[2]
+                if math.atan2(sin_t, cos_t) ** 2 > max_turn_rad * max_turn_rad:
+                    turn = math.copysign(max_turn_rad, sin_t)
+                    ct, st = math.cos(turn), math.sin(turn)
+                    y = (ct * y_cont[0] + st * zy[0], ct * y_cont[1] + st * zy[1],
+                         ct * y_cont[2] + st * zy[2])
+                    x = cross(y, z)
+                    return (x[0], y[0], z[0], x[1], y[1], z[1], x[2], y[2], z[2]), True
+    if s < 1e-9:  # no usable heading and no usable previous frame: any axis normal to z
+        c = cross((0.0, 1.0, 0.0) if abs(z[1]) < 0.9 else (1.0, 0.0, 0.0), z)
         s = math.sqrt(c[0] * c[0] + c[1] * c[1] + c[2] * c[2])
-        if s < 1e-9:  # previous x axis also parallel: any axis normal to z will do
-            c = cross((0.0, 1.0, 0.0) if abs(z[1]) < 0.9 else (1.0, 0.0, 0.0), z)
-            s = math.sqrt(c[0] * c[0] + c[1] * c[1] + c[2] * c[2])
     y = (-c[0] / s, -c[1] / s, -c[2] / s)  # y_Bc = -(x_Bd x z_Bc) / |x_Bd x z_Bc|
     x = cross(y, z)  # x_Bc = y_Bc x z_Bc
     return (x[0], y[0], z[0], x[1], y[1], z[1], x[2], y[2], z[2]), held
@@ -124,13 +148,23 @@ class AttitudeReferenceFilter:
             -ig4 * (wz + ig3 * e_r[2]) - e_r[2] - ig3 * ew[2],
         ), e_r
 
-    def advance(self, dt_s: float, r_c_held: Mat3) -> None:
-        """Integrate over ``dt_s`` with R_c held (zero-order hold), sub-stepping as needed."""
+    def advance(self, dt_s: float, r_c_from: Mat3, r_c_to: Mat3) -> None:
+        """Integrate over ``dt_s`` while R_c moves from ``r_c_from`` to ``r_c_to``.
+
+        R_c is interpolated along the geodesic between the two (a first-order hold on SO(3),
+        as for the reference filters: both ends are known when the step is taken), evaluated
+        at the start of each sub-step, where the semi-implicit Euler step takes its
+        derivative (evaluating it later in the step acts as a lead and tracks worse: on the
+        figure-8 at 250 Hz, 13 cm at the end of the step against 5 cm at its start).
+        """
         n = self.substeps_for(dt_s)
         h = dt_s / n
+        w_c = so3.log(mat_t_mul(r_c_from, r_c_to))  # R_c(s) = R_c0 exp(s w_c), s in [0, 1]
         r_d, (wx, wy, wz) = self.R_d, self.omega_d
-        for _ in range(n):
-            (ax, ay, az), _ = self.acceleration(r_d, (wx, wy, wz), r_c_held)
+        for i in range(n):
+            s = i / n  # the Euler step takes its derivative at the sub-step start
+            r_c = mat_mul(r_c_from, so3.exp((s * w_c[0], s * w_c[1], s * w_c[2])))
+            (ax, ay, az), _ = self.acceleration(r_d, (wx, wy, wz), r_c)
             wx, wy, wz = wx + h * ax, wy + h * ay, wz + h * az
             r_d = mat_mul(r_d, so3.exp((h * wx, h * wy, h * wz)))  # eq. (att3) on the group
         self.R_d, self.omega_d = r_d, (wx, wy, wz)

@@ -155,8 +155,8 @@ class FiniteDifferenceDerivatives:
 
 def chain_transition(n: int, dt_s: float) -> list[list[float]]:
     """``F(dt) = exp(A dt)`` of an n-state integrator chain: ``F_ij = dt^(j-i) / (j-i)!``."""
-    return [[dt_s ** (j - i) / math.factorial(j - i) if j >= i else 0.0 for j in range(n)]
-            for i in range(n)]
+    c = _taylor(n, dt_s)
+    return [[c[j - i] if j >= i else 0.0 for j in range(n)] for i in range(n)]
 
 
 def chain_process_noise(n: int, psd: float, dt_s: float) -> list[list[float]]:
@@ -169,14 +169,34 @@ def chain_process_noise(n: int, psd: float, dt_s: float) -> list[list[float]]:
     ``Q_03 = q dt^4/24``, ``Q_11 = q dt^5/20``, ``Q_12 = q dt^4/8``, ``Q_13 = q dt^3/6``,
     ``Q_22 = q dt^3/3``, ``Q_23 = q dt^2/2``, ``Q_33 = q dt``.
     """
-    fact = math.factorial
-    return [[psd * dt_s ** (2 * n - 1 - i - j)
-             / (fact(n - 1 - i) * fact(n - 1 - j) * (2 * n - 1 - i - j)) for j in range(n)]
-            for i in range(n)]
+    fact = [math.factorial(k) for k in range(n)]
+    pw = [psd * dt_s**k for k in range(2 * n)]
+    return [[pw[2 * n - 1 - i - j] / (fact[n - 1 - i] * fact[n - 1 - j] * (2 * n - 1 - i - j))
+             for j in range(n)] for i in range(n)]
+
+
+def _taylor(n: int, tau: float) -> list[float]:
+    """``[1, tau, tau^2/2, ..., tau^(n-1)/(n-1)!]``: the diagonals of ``F(tau)``."""
+    c = [1.0] * n
+    for m in range(1, n):
+        c[m] = c[m - 1] * tau / m
+    return c
+
+
+def _shift3(c: list[float], x: Sequence[float]) -> list[float]:
+    """``F x`` for n = 3, with ``c = _taylor(3, dt)``: ``(F x)_i = sum_m c_m x_(i+m)``."""
+    return [x[0] + c[1] * x[1] + c[2] * x[2], x[1] + c[1] * x[2], x[2]]
+
+
+def _shift4(c: list[float], x: Sequence[float]) -> list[float]:
+    """``F x`` for n = 4, with ``c = _taylor(4, dt)``."""
+    c1, c2, c3 = c[1], c[2], c[3]
+    x0, x1, x2, x3 = x
+    return [x0 + c1 * x1 + c2 * x2 + c3 * x3, x1 + c1 * x2 + c2 * x3, x2 + c1 * x3, x3]
 
 
 class _ChainKalman:
-    """Kalman filter of ``channels`` scalar signals sharing one integrator-chain model.
+    """Kalman filter of ``channels`` scalar signals sharing one integrator-chain model (n = 3, 4).
 
     The channels see the same model, the same measurement times and noise, and start with the
     same covariance, so their covariances are equal forever: one covariance ``P`` (nested
@@ -189,11 +209,13 @@ class _ChainKalman:
         if len(initial_derivative_sigmas) != order - 1:
             raise ValueError(f"need {order - 1} initial derivative sigmas")
         self.n, self.channels, self.psd, self.angular = order, channels, psd, angular
+        self._shift = {3: _shift3, 4: _shift4}[order]
         self.r = sigma * sigma
         self.p0 = [sigma * sigma] + [s * s for s in initial_derivative_sigmas]
         self.t_s = -math.inf
         self.x: list[list[float]] = []
         self.P: list[list[float]] = []
+        self._q_dt, self._q = math.nan, [[0.0]]  # Q(dt) of the last interval (regular samples)
 
     def initialise(self, t_s: float, values: Sequence[float]) -> None:
         n = self.n
@@ -203,34 +225,32 @@ class _ChainKalman:
 
     def predict(self, channel: int, t_s: float) -> list[float]:
         """State of one channel at ``t_s``, predicted forward only (nothing is stored)."""
-        x = self.x[channel]
         tau = t_s - self.t_s
-        if tau <= 0.0:
-            return list(x)
-        n = self.n
-        c = [1.0] * n  # c[m] = tau^m / m!
-        for m in range(1, n):
-            c[m] = c[m - 1] * tau / m
-        return [sum(c[m] * x[i + m] for m in range(n - i)) for i in range(n)]
+        x = self.x[channel]
+        return self._shift(_taylor(self.n, tau), x) if tau > 0.0 else list(x)
 
     def update(self, t_s: float, values: Sequence[float]) -> None:
-        n, dt = self.n, t_s - self.t_s
-        F = chain_transition(n, dt)
-        Q = chain_process_noise(n, self.psd, dt)
-        P = self.P
-        FP = [[sum(F[i][k] * P[k][j] for k in range(i, n)) for j in range(n)] for i in range(n)]
-        P = [[sum(FP[i][k] * F[j][k] for k in range(j, n)) + Q[i][j] for j in range(n)]
-             for i in range(n)]
+        n, dt, shift = self.n, t_s - self.t_s, self._shift
+        c = _taylor(n, dt)
+        if dt != self._q_dt:
+            self._q_dt, self._q = dt, chain_process_noise(n, self.psd, dt)
+        Q = self._q
+        # covariance prediction F P F^T + Q: P symmetric, so shifting its rows gives the
+        # columns of F P; shifting the rows of F P gives the columns of F P F^T
+        fp_columns = [shift(c, row) for row in self.P]
+        P = [shift(c, row) for row in zip(*fp_columns, strict=True)]
+        P = [[0.5 * (P[i][j] + P[j][i]) + Q[i][j] for j in range(n)] for i in range(n)]
+        # measurement update, H = [1, 0, ..., 0]
         s = P[0][0] + self.r
         gain = [P[i][0] / s for i in range(n)]
         for ch in range(self.channels):
-            x = self.predict(ch, t_s)
+            x = shift(c, self.x[ch])
             innovation = values[ch] - x[0]
             if self.angular:
                 innovation = math.remainder(innovation, _TWO_PI)
             self.x[ch] = [x[i] + gain[i] * innovation for i in range(n)]
-        P = [[P[i][j] - gain[i] * P[0][j] for j in range(n)] for i in range(n)]
-        self.P = [[0.5 * (P[i][j] + P[j][i]) for j in range(n)] for i in range(n)]
+        row0 = P[0]
+        self.P = [[P[i][j] - gain[i] * row0[j] for j in range(n)] for i in range(n)]
         self.t_s = t_s
 
 
@@ -253,7 +273,7 @@ class KalmanDerivatives:
 
     label = "kf"
 
-    def __init__(self, snap_psd: float = 20.0, measurement_sigma_m: float = 0.01,
+    def __init__(self, snap_psd: float = 50.0, measurement_sigma_m: float = 0.002,
                  yaw_acc_psd: float = 1.0, yaw_sigma_rad: float = 0.01,
                  initial_derivative_sigmas: Sequence[float] = (10.0, 10.0, 10.0),
                  initial_yaw_derivative_sigmas: Sequence[float] = (3.0, 3.0)):

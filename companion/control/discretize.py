@@ -1,7 +1,7 @@
-"""Exact zero-order-hold discretisation of small linear filters, cached by time step.
+"""Exact discretisation of small linear filters, cached by time step.
 
-The reference filters are linear and time-invariant; stepping them with ``exp(A dt)`` is
-exact for any time step, so they stay right on the irregular steps of a jittery link. The
+The reference filters are linear and time-invariant; stepping them with matrix exponentials
+is exact for any time step, so they stay right on the irregular steps of a jittery link. The
 matrix exponential is computed in plain floats (scaling and squaring of a Taylor series; for
 the small, well-conditioned matrices here it is accurate to round-off) and cached per distinct
 ``dt``. Vehicle timestamps come in whole milliseconds or microseconds, so a link repeats a few
@@ -60,3 +60,36 @@ class CachedTransition:
         if len(self._cache) > self._cache_size:
             self._cache.popitem(last=False)
         return phi
+
+
+class FirstOrderHold:
+    """Exact steps of ``s' = A s + B u`` for an input ``u`` linear over each step.
+
+    ``step(dt)`` returns ``(Phi, G0, G1)`` with
+    ``s(t + dt) = Phi s(t) + G0 u(t) + G1 (u(t + dt) - u(t))``, from the exponential of the
+    augmented matrix ``[[A, B, 0], [0, 0, 1/dt], [0, 0, 0]] dt`` (one scalar input).
+    Cached per distinct ``dt``.
+    """
+
+    def __init__(self, a: Matrix, b: list[float], cache_size: int = 64):
+        self._a = [list(map(float, row)) for row in a]
+        self._b = [float(x) for x in b]
+        self._cache: OrderedDict[float, tuple] = OrderedDict()
+        self._cache_size = cache_size
+
+    def step(self, dt: float) -> tuple:
+        cached = self._cache.get(dt)
+        if cached is not None:
+            return cached
+        n = len(self._a)
+        m = [row + [self._b[i], 0.0] for i, row in enumerate(self._a)]
+        m.append([0.0] * n + [0.0, 1.0 / dt])
+        m.append([0.0] * (n + 2))
+        e = expm(m, dt)
+        phi = tuple(tuple(e[i][:n]) for i in range(n))
+        g0 = tuple(e[i][n] for i in range(n))
+        g1 = tuple(e[i][n + 1] for i in range(n))
+        self._cache[dt] = (phi, g0, g1)
+        if len(self._cache) > self._cache_size:
+            self._cache.popitem(last=False)
+        return phi, g0, g1

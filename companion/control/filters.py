@@ -5,34 +5,38 @@ Only samples of x_d reach the controller. Filter block 1 (eqs. pos6, pos8) turns
 estimate of x_d''; the projection filter (eqs. pos11, pos12) smooths ``g_vd`` into ``g1`` with
 ``|g1|`` bounded, which keeps the thrust bounded and positive (Lemma 1).
 
-State-space form used here (per axis, with the input ``u = x_d`` held between samples)::
+State per axis: ``s = (x_fd, g_fd, g1)`` with input ``u = x_d``::
 
-    y1 = g_xd = (x_d - x_fd) / gamma1            eq. (pos8)
-    y2 = g_vd = (g_xd - g_fd) / gamma2           eq. (pos10)
-    y3 = g1                                      eq. (pos11), projection inactive
-
-    y1' = -y1 / gamma1
-    y2' = -y2 / gamma2 - y1 / (gamma1 gamma2)
-    y3' = (y2 - y3) / gamma21
+    x_fd' = (x_d - x_fd) / gamma1                     eq. (pos6)
+    g_xd  = (x_d - x_fd) / gamma1                     eq. (pos8)
+    g_fd' = (g_xd - g_fd) / gamma2                    eq. (pos9)
+    g_vd  = (g_xd - g_fd) / gamma2                    eq. (pos10)
+    g1'   = (g_vd - g1) / gamma21                     eq. (pos11), projection inactive
 
 The paper starts x_fd(0) = 0 and carries the term exp(-t/gamma1) x_d(0) in (pos8); starting
 x_fd(0) = x_d(0) instead drops that term and gives the same g_xd for all t (the two x_fd
 differ by exactly that decaying exponential). Likewise for (pos10), where g_xd(0) = 0.
 
-Between samples the input is constant and ``y(t + dt) = exp(A dt) y(t)`` exactly, for any dt.
-A new sample changes ``u`` by ``du`` while x_fd and g_fd are continuous, so y1 jumps by
-``du / gamma1`` and y2 by ``du / (gamma1 gamma2)``: that jump is the whole of the noise
-amplification of these filters (about 1 / (gamma1 gamma2), PAPER_NOTES 11).
+Discretisation: exact for an input that is linear over each step (first-order hold, FOH),
+for any step length. The step from t_{k-1} to t_k is taken when the sample of t_k is known,
+so the ramp between the two samples needs no look-ahead. A zero-order hold (the input held
+at the old sample over the step) would be exact for a staircase input, but a differentiating
+filter fed a staircase sees a train of jumps: read right after each jump, a ramp x_d = v t
+gives g_xd = v (1 + dt / (2 gamma1)) and g_vd far worse (measured on the 1 m, 6 s circle at
+250 Hz with all gammas 0.01 s: |g_vd| about 24 m/s^2 against a true 1.1 m/s^2, and 0.46 m of
+tracking error). With FOH a ramp gives g_xd = v exactly. When the reference is sampled slower
+than the control rate the controller still sees a staircase, and the filters then respond to
+each new sample's jump as the continuous filters would to a ramp over one control period.
 
-The projection (pos11) only acts on y3, which feeds nothing back, so y1 and y2 stay exact and
-the projection is applied to y3's exact unprojected increment, then clamped (next class).
+The projection (pos11) only acts on g1, which feeds nothing back, so x_fd and g_fd stay exact
+and the projection is applied to g1's exact unprojected increment, then clamped (next class).
 """
 
 from __future__ import annotations
 
 import math
 
-from .discretize import CachedTransition
+from .discretize import FirstOrderHold
 from .linalg3 import Vec3
 
 
@@ -99,33 +103,22 @@ class PaperDerivativeFilters:
                 raise ValueError(f"{name} must be > 0 s, got {value}")
         self.gamma1_s, self.gamma2_s, self.gamma21_s = gamma1_s, gamma2_s, gamma21_s
         l1, l2, l3 = 1.0 / gamma1_s, 1.0 / gamma2_s, 1.0 / gamma21_s
-        self._jump1 = l1  # y1 jump per unit change of x_d
-        self._jump2 = l1 * l2  # y2 jump per unit change of x_d
-        self._transition = CachedTransition([
-            [-l1, 0.0, 0.0],
-            [-l1 * l2, -l2, 0.0],
-            [0.0, l3, -l3],
-        ])
+        self._l1, self._l2 = l1, l2
+        self._hold = FirstOrderHold(
+            [[-l1, 0.0, 0.0],
+             [-l1 * l2, -l2, 0.0],
+             [-l1 * l2 * l3, -l2 * l3, -l3]],
+            [l1, l1 * l2, l1 * l2 * l3])
         self.projection = ProjectionFilter(h2_m_s2, eps0)
-        self._u: Vec3 | None = None
-        self._y1 = [0.0, 0.0, 0.0]
-        self._y2 = [0.0, 0.0, 0.0]
+        self.reset()
 
     def reset(self) -> None:
-        self._u = None
-        self._y1 = [0.0, 0.0, 0.0]
-        self._y2 = [0.0, 0.0, 0.0]
+        self._u: Vec3 | None = None
+        self._x_fd = [0.0, 0.0, 0.0]
+        self._g_fd = [0.0, 0.0, 0.0]
+        self.g_xd: Vec3 = (0.0, 0.0, 0.0)  # estimate of x_d' (m/s), eq. (pos8)
+        self.g_vd: Vec3 = (0.0, 0.0, 0.0)  # unbounded estimate of x_d'' (m/s^2), eq. (pos10)
         self.projection.reset()
-
-    @property
-    def g_xd(self) -> Vec3:
-        """Estimate of x_d' (m/s), eq. (pos8)."""
-        return (self._y1[0], self._y1[1], self._y1[2])
-
-    @property
-    def g_vd(self) -> Vec3:
-        """Unbounded estimate of x_d'' (m/s^2), eq. (pos10)."""
-        return (self._y2[0], self._y2[1], self._y2[2])
 
     @property
     def g1(self) -> Vec3:
@@ -133,31 +126,28 @@ class PaperDerivativeFilters:
         return self.projection.g1
 
     def update(self, dt_s: float, x_d: Vec3) -> Vec3:
-        """Advance by ``dt_s`` with the previous sample held, then take sample ``x_d``.
+        """Advance by ``dt_s`` with the input ramping from the previous sample to ``x_d``.
 
         Returns g1. The first call initialises the filters at rest on ``x_d``.
         """
-        y1, y2 = self._y1, self._y2
-        if self._u is None:
-            self._u = x_d
-            return self.projection.g1
-        if dt_s > 0.0:
-            phi = self._transition(dt_s)
-            (p11, _, _), (p21, p22, _), (p31, p32, p33) = phi
+        x_fd, g_fd = self._x_fd, self._g_fd
+        u0 = self._u
+        if u0 is None:
+            x_fd[0], x_fd[1], x_fd[2] = x_d
+        elif dt_s > 0.0:
+            (p11, _, _), (p21, p22, _), (p31, p32, p33) = (phi := self._hold.step(dt_s))[0]
+            _, (b1, b2, b3), (c1, c2, c3) = phi
             g1 = self.projection.g1
             d = [0.0, 0.0, 0.0]
             for i in range(3):
-                a, b = y1[i], y2[i]
-                d[i] = p31 * a + p32 * b + (p33 - 1.0) * g1[i]  # unprojected y3 increment
-                y1[i] = p11 * a
-                y2[i] = p21 * a + p22 * b
+                a, b, u, du = x_fd[i], g_fd[i], u0[i], x_d[i] - u0[i]
+                x_fd[i] = p11 * a + b1 * u + c1 * du
+                g_fd[i] = p21 * a + p22 * b + b2 * u + c2 * du
+                d[i] = p31 * a + p32 * b + (p33 - 1.0) * g1[i] + b3 * u + c3 * du
             self.projection.apply_increment(d[0], d[1], d[2])
-        u = self._u
-        if x_d is not u:
-            j1, j2 = self._jump1, self._jump2
-            for i in range(3):
-                du = x_d[i] - u[i]
-                y1[i] += j1 * du
-                y2[i] += j2 * du
-            self._u = x_d
+        self._u = x_d
+        l1, l2 = self._l1, self._l2
+        gx = ((x_d[0] - x_fd[0]) * l1, (x_d[1] - x_fd[1]) * l1, (x_d[2] - x_fd[2]) * l1)
+        self.g_xd = gx
+        self.g_vd = ((gx[0] - g_fd[0]) * l2, (gx[1] - g_fd[1]) * l2, (gx[2] - g_fd[2]) * l2)
         return self.projection.g1

@@ -72,14 +72,14 @@ _MASS, _J_XX, _ZETA, _W_X, _W_R = 1.5, 0.029, 0.9, 2.5, 18.0
 
 @dataclass(frozen=True)
 class LeeGains:
-    k_x_N_per_m: float = _MASS * _W_X**2  # 9.375  # noqa: N815
-    k_v_N_s_per_m: float = 2.0 * _ZETA * _MASS * _W_X  # 6.75  # noqa: N815
-    k_R_N_m: float = _J_XX * _W_R**2  # 9.396  # noqa: N815
-    k_Omega_N_m_s: float = 2.0 * _ZETA * _J_XX * _W_R  # 0.9396  # noqa: N815
+    k_x_N_per_m: float = _MASS * _W_X**2  # = 9.375  # noqa: N815
+    k_v_N_s_per_m: float = 2.0 * _ZETA * _MASS * _W_X  # = 6.75  # noqa: N815
+    k_R_N_m: float = _J_XX * _W_R**2  # = 9.396  # noqa: N815
+    k_Omega_N_m_s: float = 2.0 * _ZETA * _J_XX * _W_R  # = 0.9396  # noqa: N815
     # derivative sources (only the selected one uses its fields)
-    fd_lpf_time_constant_s: float = 0.05  # fd-lpf: each difference's low-pass
-    kalman_snap_psd: float = 20.0  # kf: white-snap PSD, m^2/s^7
-    kalman_measurement_sigma_m: float = 0.01  # kf: reference position noise, m
+    fd_lpf_time_constant_s: float = 0.05  # fd-lpf: per difference; << 1/w_x = 0.4 s
+    kalman_snap_psd: float = 50.0  # kf: white-snap PSD, m^2/s^7
+    kalman_measurement_sigma_m: float = 0.002  # kf: reference position noise, m
     kalman_yaw_acc_psd: float = 1.0  # kf: PSD of the noise driving yaw acc, rad^2/s^5
     kalman_yaw_sigma_rad: float = 0.01  # kf: reference heading noise, rad
 

@@ -18,7 +18,13 @@ from __future__ import annotations
 
 import math
 
-from .attitude import AttitudeReferenceFilter, TimeStepError, desired_attitude, moment_law
+from .attitude import (
+    HEADING_TURN_RATE_RAD_S,
+    AttitudeReferenceFilter,
+    TimeStepError,
+    desired_attitude,
+    moment_law,
+)
 from .filters import PaperDerivativeFilters, ProjectionFilter
 from .gains import PaperGains
 from .linalg3 import Mat3
@@ -126,15 +132,16 @@ class PaperController:
         f_d = self.position.virtual_control(g1, th, eta)  # eq. (pos5)
 
         # 3. desired attitude (eq. Rc)
-        r_c, held = desired_attitude(f_d, reference.yaw_rad, self._r_c_prev)
+        r_c, held = desired_attitude(f_d, reference.yaw_rad, self._r_c_prev,
+                                     HEADING_TURN_RATE_RAD_S * dt)
         self.heading_held_count += held
 
-        # 4. auxiliary SO(3) filter (eqs. att3-att4), R_c held over the past step
+        # 4. auxiliary SO(3) filter (eqs. att3-att4), R_c interpolated over the past step
         att = self.attitude_filter
         if not att.initialised:
             att.reset(r_c)
         elif dt > 0.0:
-            att.advance(dt, self._r_c_prev)
+            att.advance(dt, self._r_c_prev, r_c)
         self._r_c_prev = r_c
         r_d, omega_d = att.R_d, att.omega_d
         omega_d_dot, e_r_dc = att.acceleration(r_d, omega_d, r_c)
