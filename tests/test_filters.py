@@ -14,7 +14,8 @@ from companion.control.filters import PaperDerivativeFilters, ProjectionFilter
 
 
 def _paper_literal_rk4(times, inputs, g1_, g2_, g21_, substeps=1600):
-    """The printed equations, literally, integrated finely with the input held between times.
+    """The printed equations, literally, integrated finely with the input linear between
+    samples (the first-order hold the filters are exact for).
 
     x_fd(0) = 0 and the exp(-t/gamma) terms of (pos8) and (pos10), as the paper writes them.
     """
@@ -25,7 +26,8 @@ def _paper_literal_rk4(times, inputs, g1_, g2_, g21_, substeps=1600):
     def g_xd_of(t, x_fd, u):
         return (u - x_fd - math.exp(-t / g1_) * x0) / g1_  # eq. (pos8)
 
-    def rhs(t, s, u):
+    def rhs(t, s, ramp):
+        u = ramp(t)
         x_fd, g_fd, g1 = s
         g_xd = g_xd_of(t, x_fd, u)
         g_vd = (g_xd - g_fd - math.exp(-t / g2_) * 0.0) / g2_  # eq. (pos10), g_xd(0) = 0
@@ -33,7 +35,12 @@ def _paper_literal_rk4(times, inputs, g1_, g2_, g21_, substeps=1600):
 
     s = np.array([x_fd, g_fd, g1])
     for k in range(1, len(times)):
-        t0, t1, u = times[k - 1], times[k], inputs[k - 1]
+        t0, t1 = times[k - 1], times[k]
+        u0, u1 = inputs[k - 1], inputs[k]
+
+        def u(t, t0=t0, t1=t1, u0=u0, u1=u1):
+            return u0 + (t - t0) / (t1 - t0) * (u1 - u0)
+
         h = (t1 - t0) / substeps
         t = t0
         for _ in range(substeps):
@@ -61,8 +68,8 @@ def test_discretisation_is_exact_on_irregular_steps(gammas):
         filters.update(t - prev_t, tuple(u))
         prev_t = t
         assert np.allclose(filters.g_xd, g_xd, atol=1e-9, rtol=1e-9)
-        assert np.allclose(filters.g_vd, g_vd, atol=1e-8, rtol=1e-9)
-        assert np.allclose(filters.g1, g1, atol=1e-9, rtol=1e-9)
+        assert np.allclose(filters.g_vd, g_vd, atol=1e-7, rtol=1e-7)  # RK4 reference error
+        assert np.allclose(filters.g1, g1, atol=1e-7, rtol=1e-7)  # conditioning of (x_fd, g_fd, g1)
 
 
 def test_expm_matches_scipy():
