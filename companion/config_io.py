@@ -25,8 +25,15 @@ class ConfigError(ValueError):
 
 
 def builtin_config_dir(kind: str) -> Path:
-    """Folder of the shipped configuration files of one kind ('vehicles', 'gains', ...)."""
-    return Path(str(resources.files("companion.configs").joinpath(kind)))
+    """Folder of the shipped configuration files of one kind ('vehicles', 'gains', ...).
+
+    Installed, they are the data package ``companion.configs``; in a source checkout that was
+    not installed, the repository's ``configs/`` folder.
+    """
+    try:
+        return Path(str(resources.files("companion.configs").joinpath(kind)))
+    except ModuleNotFoundError:
+        return Path(__file__).resolve().parents[1] / "configs" / kind
 
 
 def builtin_names(kind: str) -> list[str]:
@@ -155,7 +162,8 @@ class Fields:
         value = self.raw(key, ... if default is None else default)
         if (not isinstance(value, (list, tuple)) or len(value) != length
                 or any(isinstance(v, bool) or not isinstance(v, (int, float)) for v in value)):
-            raise self.error(key, f"expected a list of {length} numbers{_unit(unit)}, got {value!r}")
+            raise self.error(
+                key, f"expected a list of {length} numbers{_unit(unit)}, got {value!r}")
         out = tuple(float(v) for v in value)
         if not all(math.isfinite(v) for v in out):
             raise self.error(key, f"expected finite numbers, got {value!r}")

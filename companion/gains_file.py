@@ -20,7 +20,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from .config_io import ConfigError, Fields, builtin_config_dir, load_yaml_mapping, resolve_config_path
+from .config_io import (
+    ConfigError,
+    Fields,
+    builtin_config_dir,
+    load_yaml_mapping,
+    resolve_config_path,
+)
 from .control.gains import PaperGains, paper_gains_from_fields
 from .control.lee import LeeGains, lee_gains_from_fields
 

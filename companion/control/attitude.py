@@ -23,7 +23,8 @@ constant V4 never increases. Both the e_R and the E terms change sign from the p
 
 Integration: the filter is stepped on the group, ``R_d <- R_d exp(h Omega_d)`` (att3), after
 ``Omega_d <- Omega_d + h Omega_d'`` (semi-implicit Euler), so R_d stays a rotation to
-round-off; R_c is interpolated along the geodesic over the step (first-order hold). Linearised, theta'' + c theta' + k theta = 0 with c = 1/g4 + 1/(2 g3) and
+round-off; R_c is interpolated along the geodesic over the step (first-order hold).
+Linearised, theta'' + c theta' + k theta = 0 with c = 1/g4 + 1/(2 g3) and
 k = 1/2 + 1/(2 g3 g4); a step h is taken only with h c <= 0.7 and h sqrt(k) <= 0.7, sub-stepping
 otherwise (the discrete map is stable for h c < 2 and h^2 k < 4 - 2 h c).
 """

@@ -1,0 +1,203 @@
+"""The ``companion`` command line: argument parsing and printing only.
+
+``main(argv)`` takes its arguments as a list so tests call it directly. Library errors
+(bad files, bad values) become one clear line on stderr and exit status 2, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+
+from ..config_io import ConfigError
+
+
+def _parse_vec3(text: str) -> tuple[float, float, float]:
+    try:
+        parts = [float(p) for p in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected X,Y,Z in metres, got {text!r}") from None
+    if len(parts) != 3 or not all(math.isfinite(p) for p in parts):
+        raise argparse.ArgumentTypeError(f"expected three finite numbers X,Y,Z, got {text!r}")
+    return (parts[0], parts[1], parts[2])
+
+
+def _positive(kind=float, allow_zero: bool = False):
+    def parse(text: str):
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+        if not math.isfinite(value) or value < 0 or (value == 0 and not allow_zero):
+            raise argparse.ArgumentTypeError(
+                f"expected a {'non-negative' if allow_zero else 'positive'} number, got {text!r}")
+        return value
+    return parse
+
+
+def _fraction(text: str) -> float:
+    value = _positive(float, allow_zero=True)(text)
+    if value > 0.9:
+        raise argparse.ArgumentTypeError(f"expected a fraction in [0, 0.9], got {text!r}")
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from ..sim import CONTROLLERS
+
+    parser = argparse.ArgumentParser(
+        prog="companion",
+        description="Offboard companion running the Kumar-Roy-Sujit geometric tracking "
+                    "controller (in-process simulation, gains checks, benchmarks).")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    sim = sub.add_parser("sim", help="fly a controller in-process on the built-in physics",
+                         description="Closed-loop simulation of one controller on the "
+                                     "built-in physics; errors against the true reference.")
+    sim.add_argument("--vehicle", default="f450",
+                     help="built-in vehicle name or vehicle YAML file (default: f450)")
+    sim.add_argument("--gains", default=None,
+                     help="built-in gains name or gains YAML file (default: the vehicle's own "
+                          "gains file if shipped, else 'default')")
+    sim.add_argument("--reference", default="figure8",
+                     help="built-in trajectory name or trajectory YAML file (default: figure8)")
+    sim.add_argument("--controller", choices=CONTROLLERS, default="paper",
+                     help="paper: the paper's controller; lee-*: Lee 2010 with exact, finite-"
+                          "difference, filtered-difference or Kalman derivatives")
+    sim.add_argument("--thrust-law", choices=("paper", "lee", "kar"), default=None,
+                     help="thrust law (default: the gains file's, lee for the Lee baselines)")
+    sim.add_argument("--duration", type=_positive(), default=30.0, metavar="S",
+                     help="simulated seconds (default 30)")
+    sim.add_argument("--control-rate", type=_positive(), default=250.0, metavar="HZ",
+                     help="controller rate (default 250)")
+    sim.add_argument("--physics-rate", type=_positive(), default=1000.0, metavar="HZ",
+                     help="physics integration rate (default 1000)")
+    sim.add_argument("--reference-rate", type=_positive(), default=None, metavar="HZ",
+                     help="reference sample rate (default: a sample every control step)")
+    sim.add_argument("--reference-noise-m", type=_positive(allow_zero=True), default=0.0,
+                     metavar="SIGMA", help="white noise on reference positions, m (default 0)")
+    sim.add_argument("--reference-jitter", type=_fraction, default=0.0, metavar="FRACTION",
+                     help="reference sample interval jitter, +- fraction (default 0)")
+    sim.add_argument("--motor-lag", action="store_true", help="first-order motor lag on")
+    sim.add_argument("--initial-attitude-error-deg", type=float, default=0.0, metavar="A",
+                     help="initial roll error about the body x axis, degrees")
+    sim.add_argument("--initial-position-offset", type=_parse_vec3, default=(0.0, 0.0, 0.0),
+                     metavar="X,Y,Z", help="initial offset from the reference start, NED m")
+    sim.add_argument("--seed", type=int, default=0, help="seed of noise, jitter, target")
+    sim.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    sim.add_argument("--log", type=Path, default=None, metavar="FILE",
+                     help="write the per-step control log (CSV) to FILE")
+    sim.set_defaults(handler=_cmd_sim)
+
+    gains = sub.add_parser("gains", help="gains tools", description="Gains tools.")
+    gains_sub = gains.add_subparsers(dest="gains_command", required=True, metavar="ACTION")
+    check = gains_sub.add_parser(
+        "check", help="evaluate Lemma 1 and conditions (Gain1)-(Gain6)",
+        description="Evaluate Lemma 1 and the paper's conditions (Gain1)-(Gain6) for a "
+                    "vehicle and gains file, saying which hold, by how much, and which "
+                    "cannot hold for a real vehicle.")
+    check.add_argument("--vehicle", default="f450", help="vehicle name or file")
+    check.add_argument("--gains", default=None, help="gains name or file")
+    check.add_argument("--h2", type=_positive(), default=None, metavar="A",
+                       help="bound on |x_d''| in m/s^2 (default: the gains file's h2)")
+    check.add_argument("--json", action="store_true", help="print the result as JSON")
+    check.set_defaults(handler=_cmd_gains_check)
+
+    bench = sub.add_parser("bench", help="benchmarks (print figures; not tests)",
+                           description="Benchmarks.")
+    bench_sub = bench.add_subparsers(dest="bench_command", required=True, metavar="WHAT")
+    control = bench_sub.add_parser(
+        "control", help="median time of one control step of each controller, and the "
+                        "real-time factor of companion sim",
+        description="Median time of one control step of each controller and the real-time "
+                    "factor of companion sim on figure8.")
+    control.add_argument("--json", action="store_true", help="print the figures as JSON")
+    control.add_argument("--steps", type=_positive(int), default=5000,
+                         help="control steps timed per controller (default 5000)")
+    control.set_defaults(handler=_cmd_bench_control)
+    return parser
+
+
+def _load_common(vehicle_name: str, gains_name: str | None):
+    from sitl_model.vehicle import load_vehicle
+
+    from ..gains_file import default_gains_name, load_gains
+
+    vehicle = load_vehicle(vehicle_name)
+    gains = load_gains(gains_name or default_gains_name(vehicle.name))
+    return vehicle, gains
+
+
+def _cmd_sim(args) -> int:
+    from ..control.thrust import ThrustLaw
+    from ..reference import load_trajectory
+    from ..sim import SimConfig, run_simulation
+
+    vehicle, gains = _load_common(args.vehicle, args.gains)
+    trajectory = load_trajectory(args.reference, seed=args.seed)
+    config = SimConfig(
+        controller=args.controller,
+        thrust_law=ThrustLaw(args.thrust_law) if args.thrust_law else None,
+        duration_s=args.duration, control_rate_hz=args.control_rate,
+        physics_rate_hz=args.physics_rate, reference_rate_hz=args.reference_rate,
+        reference_noise_m=args.reference_noise_m, reference_jitter=args.reference_jitter,
+        motor_lag=args.motor_lag, initial_attitude_error_deg=args.initial_attitude_error_deg,
+        initial_position_offset_m=args.initial_position_offset, seed=args.seed,
+        log_path=args.log)
+    result = run_simulation(vehicle, gains, trajectory, config)
+    metrics = {"vehicle": vehicle.name, "gains": gains.source, "reference": trajectory.name,
+               **result.metrics}
+    if args.log:
+        metrics["log"] = str(args.log)
+    if args.json:
+        print(json.dumps(metrics))
+    else:
+        width = max(len(k) for k in metrics)
+        for key, value in metrics.items():
+            shown = f"{value:.6g}" if isinstance(value, float) else str(value)
+            print(f"{key:<{width}}  {shown}")
+    return 1 if metrics["diverged"] else 0
+
+
+def _cmd_gains_check(args) -> int:
+    from ..gains_check import check_gains, format_report
+
+    vehicle, gains = _load_common(args.vehicle, args.gains)
+    report = check_gains(vehicle.mass_kg, vehicle.inertia_kg_m2, gains.paper, args.h2)
+    if args.json:
+        print(json.dumps(report))
+    else:
+        print(format_report(report, vehicle.name, gains.source))
+    return 0
+
+
+def _cmd_bench_control(args) -> int:
+    from ..bench import bench_control
+
+    figures = bench_control(args.steps)
+    if args.json:
+        print(json.dumps(figures))
+    else:
+        for key, value in figures.items():
+            print(f"{key:<32} {value:.4g}")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.handler(args)
+    except (ConfigError, ValueError, OSError) as exc:
+        print(f"companion {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"companion {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

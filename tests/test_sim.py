@@ -1,0 +1,111 @@
+"""Closed-loop checks of the controllers on the built-in physics (companion sim)."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from companion.cli.main import main
+from companion.control.thrust import ThrustLaw
+from companion.gains_file import load_gains
+from companion.reference import load_trajectory
+from companion.sim import SimConfig, run_simulation
+from sitl_model.vehicle import load_vehicle
+
+
+@pytest.fixture(scope="module")
+def f450():
+    return load_vehicle("f450")
+
+
+@pytest.fixture(scope="module")
+def gains():
+    return load_gains("default")
+
+
+def test_paper_controller_tracks_the_figure8(f450, gains):
+    """Clean reference, F450, 250 Hz, figure8, 30 s: rms <= 3 cm, thrust positive, R_d a
+    rotation to 1e-9."""
+    m = run_simulation(f450, gains, load_trajectory("figure8"), SimConfig()).metrics
+    assert not m["diverged"]
+    assert m["rms_position_error_m"] <= 0.03
+    assert m["min_thrust_cmd_N"] > 0
+    assert m["max_rd_orthonormality_error"] < 1e-9
+    assert m["control_steps"] == 7500
+
+
+def test_lee_with_exact_derivatives_is_the_ideal(f450, gains):
+    m = run_simulation(f450, gains, load_trajectory("figure8"),
+                       SimConfig(controller="lee-exact")).metrics
+    assert m["rms_position_error_m"] <= 0.001
+
+
+@pytest.mark.parametrize("reference", ["hover", "step", "circle", "helix", "target"])
+def test_paper_controller_flies_every_builtin(f450, gains, reference):
+    m = run_simulation(f450, gains, load_trajectory(reference),
+                       SimConfig(duration_s=12)).metrics
+    assert not m["diverged"]
+    assert m["rms_position_error_m"] < 0.03
+    assert m["min_thrust_cmd_N"] > 0
+
+
+def test_large_errors_paper_recovers_with_positive_thrust(f450, gains):
+    """From 170 degrees and 3 m, hovering: within 0.1 m and 5 degrees by t = 5 s with the
+    commanded thrust positive throughout; Lee's thrust law goes negative."""
+    config = SimConfig(duration_s=6, initial_attitude_error_deg=170,
+                       initial_position_offset_m=(3.0, 0.0, 0.0))
+    r = run_simulation(f450, gains, load_trajectory("hover"), config)
+    assert not r.metrics["diverged"]
+    assert r.thrust_cmd_N.min() > 0
+    after = r.times_s >= 5.0
+    assert r.pos_error_m[after].max() < 0.1
+    assert r.att_error_deg[after].max() < 5.0
+    config.thrust_law = ThrustLaw.LEE
+    lee_law = run_simulation(f450, gains, load_trajectory("hover"), config)
+    assert lee_law.thrust_cmd_N.min() < 0
+
+
+def test_sim_cli_json_and_log(tmp_path, capsys):
+    log = tmp_path / "run.csv"
+    code = main(["sim", "--reference", "circle", "--duration", "6", "--json",
+                 "--log", str(log)])
+    out = json.loads(capsys.readouterr().out)
+    assert code == 0
+    for key in ("rms_position_error_m", "max_position_error_m", "rms_position_error_all_m",
+                "rms_attitude_error_deg", "min_thrust_cmd_N", "max_thrust_cmd_N",
+                "max_rd_orthonormality_error", "diverged", "control_steps", "sim_time_s",
+                "wall_time_s", "estimator", "position_stiffness_s2"):
+        assert key in out
+    lines = log.read_text().splitlines()
+    assert len(lines) == 1 + out["control_steps"]
+    assert lines[0].startswith("t_s,x_m")
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["sim", "--vehicle", "nope"], "not a file and not a built-in vehicle"),
+    (["sim", "--reference", "missing.yaml"], "file not found"),
+    (["sim", "--gains", "nope"], "built-in gain"),
+])
+def test_cli_bad_input_is_one_clear_line(argv, message, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err
+
+
+def test_cli_rejects_bad_numbers(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["sim", "--duration", "-3"])
+    assert exc.value.code == 2
+    assert "positive" in capsys.readouterr().err
+
+
+def test_gains_check_reports_each_condition(capsys):
+    assert main(["gains", "check", "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    names = [c["condition"].split(":")[0] for c in report["conditions"]]
+    assert names[0].startswith("Lemma 1") and "Gain6" in names[-1]
+    lemma1 = report["conditions"][0]
+    assert lemma1["holds"] and report["alpha2_N"] > 0
+    gain3 = next(c for c in report["conditions"] if c["condition"].startswith("Gain3"))
+    assert not gain3["holds"] and gain3["unit"] == "not unit-consistent"
