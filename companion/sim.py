@@ -114,9 +114,9 @@ def run_simulation(vehicle, gains: GainSet, trajectory: Trajectory, config: SimC
     reason = ""
     log = ControlLogWriter(config.log_path) if config.log_path else None
     wall_start = time.perf_counter()
-    n = 0
+    n = 0  # rows filled
     try:
-        for n in range(steps):
+        for k in range(steps):
             state = physics.vehicle_state()
             t = state.t_s
             sample: ReferenceSample = reference.sample(t)
@@ -130,8 +130,9 @@ def run_simulation(vehicle, gains: GainSet, trajectory: Trajectory, config: SimC
             x = state.pos_ned_m
             e = math.sqrt((x[0] - tp[0]) ** 2 + (x[1] - tp[1]) ** 2 + (x[2] - tp[2]) ** 2)
             a = math.degrees(so3.rotation_angle(state.R_body_to_ned, cmd.R_d))
-            times[n], pos_err[n], att_err[n], thrust[n] = t, e, a, cmd.thrust_N
-            if n % 25 == 0:
+            times[k], pos_err[k], att_err[k], thrust[k] = t, e, a, cmd.thrust_N
+            n = k + 1
+            if k % 25 == 0:
                 max_ortho = max(max_ortho, so3.orthonormality_error(cmd.R_d))
             if log is not None:
                 log.write(state, sample, cmd, controller.diagnostics, truth, e, a)
@@ -141,14 +142,10 @@ def run_simulation(vehicle, gains: GainSet, trajectory: Trajectory, config: SimC
                 break
             physics.set_wrench(cmd.thrust_N, cmd.moment_frd_Nm)
             physics.advance(dt)
-        else:
-            n = steps
     finally:
         if log is not None:
             log.close()
     wall = time.perf_counter() - wall_start
-    if diverged:
-        n += 1 if n < steps and pos_err[n] == pos_err[n] else 0
     times, pos_err, att_err, thrust = times[:n], pos_err[:n], att_err[:n], thrust[:n]
     late = times >= SETTLE_TIME_S
     description = getattr(controller, "description", {"controller": controller.name})

@@ -43,25 +43,6 @@ def expm(a: Matrix, dt: float) -> Matrix:
     return result
 
 
-class CachedTransition:
-    """``exp(A dt)`` of a fixed matrix ``A``, remembered for the last few distinct steps."""
-
-    def __init__(self, a: Matrix, cache_size: int = 64):
-        self._a = [list(map(float, row)) for row in a]
-        self._cache: OrderedDict[float, tuple[tuple[float, ...], ...]] = OrderedDict()
-        self._cache_size = cache_size
-
-    def __call__(self, dt: float) -> tuple[tuple[float, ...], ...]:
-        cached = self._cache.get(dt)
-        if cached is not None:
-            return cached
-        phi = tuple(tuple(row) for row in expm(self._a, dt))
-        self._cache[dt] = phi
-        if len(self._cache) > self._cache_size:
-            self._cache.popitem(last=False)
-        return phi
-
-
 class FirstOrderHold:
     """Exact steps of ``s' = A s + B u`` for an input ``u`` linear over each step.
 
