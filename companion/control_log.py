@@ -55,8 +55,8 @@ class ControlLogWriter:
             true = (*truth.pos_ned_m, *truth.vel_ned_m_s, *truth.acc_ned_m_s2)
         else:
             true = _NAN3 * 3
-        est_v = diagnostics.get("v_d_est", _NAN3)
-        est_a = diagnostics.get("g1", diagnostics.get("a_d_est", _NAN3))
+        est_v = diagnostics.get("v_d_est", _NAN3)  # every controller publishes these two
+        est_a = diagnostics.get("a_d_est", _NAN3)
         self._writer.writerow((
             state.t_s, *state.pos_ned_m, *state.vel_ned_m_s, *q, *state.omega_frd_rad_s,
             ref.t_s, *ref.pos_ned_m, ref.yaw_rad, int(ref.is_new),

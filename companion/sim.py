@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -63,8 +63,6 @@ def build_controller(name: str, vehicle, gains: GainSet, trajectory: Trajectory,
     if name == "paper":
         paper = gains.paper
         if thrust_law is not None and thrust_law is not paper.thrust_law:
-            from dataclasses import replace
-
             paper = replace(paper, thrust_law=thrust_law)
         return PaperController(vehicle.mass_kg, vehicle.inertia_kg_m2, paper, control_period_s)
     if name in _LEE_SOURCES:
@@ -166,19 +164,8 @@ def run_simulation(vehicle, gains: GainSet, trajectory: Trajectory, config: SimC
     }
     if reason:
         metrics["failure"] = reason
-    for key in ("eta_clamp_count", "projection_clamp_count"):
-        value = _counter(controller, key)
-        if value is not None:
-            metrics[key] = value
+    metrics.update(getattr(controller, "guard_counts", {}))
     return SimResult(metrics, times, pos_err, att_err, thrust)
-
-
-def _counter(controller, key: str):
-    if key == "eta_clamp_count" and hasattr(controller, "position"):
-        return controller.position.eta_clamp_count
-    if key == "projection_clamp_count" and hasattr(controller, "projection"):
-        return controller.projection.clamp_count
-    return None
 
 
 def _rms(values: np.ndarray) -> float:

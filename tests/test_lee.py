@@ -272,7 +272,7 @@ def test_circle_with_exact_derivatives_tracks_within_a_millimetre():
     worst = max(r[3]["e_x_norm_m"] for r in rec)
     assert worst < 1e-3
     assert max(r[3]["e_R_norm"] for r in rec) < 1e-6
-    np.testing.assert_allclose(rec[-1][3]["ref_vel_ned_m_s"], circle(rec[-1][0]).vel_ned_m_s)
+    np.testing.assert_allclose(rec[-1][3]["v_d_est"], circle(rec[-1][0]).vel_ned_m_s)
 
 
 @pytest.mark.parametrize("kind", ["fd-lpf", "kf"])

@@ -160,11 +160,14 @@ class AttitudeReferenceFilter:
         """
         n = self.substeps_for(dt_s)
         h = dt_s / n
-        w_c = so3.log(mat_t_mul(r_c_from, r_c_to))  # R_c(s) = R_c0 exp(s w_c), s in [0, 1]
+        # R_c(s) = R_c0 exp(s w_c), s in [0, 1]; only sub-steps after the first need it
+        w_c = so3.log(mat_t_mul(r_c_from, r_c_to)) if n > 1 else None
         r_d, (wx, wy, wz) = self.R_d, self.omega_d
+        r_c = r_c_from
         for i in range(n):
-            s = i / n  # the Euler step takes its derivative at the sub-step start
-            r_c = mat_mul(r_c_from, so3.exp((s * w_c[0], s * w_c[1], s * w_c[2])))
+            if i:
+                s = i / n  # the Euler step takes its derivative at the sub-step start
+                r_c = mat_mul(r_c_from, so3.exp((s * w_c[0], s * w_c[1], s * w_c[2])))
             (ax, ay, az), _ = self.acceleration(r_d, (wx, wy, wz), r_c)
             wx, wy, wz = wx + h * ax, wy + h * ay, wz + h * az
             r_d = mat_mul(r_d, so3.exp((h * wx, h * wy, h * wz)))  # eq. (att3) on the group

@@ -15,7 +15,7 @@ class KalmanEstimatorGains:
 
     snap_psd: float = 50.0  # white snap power spectral density, m^2/s^7
     measurement_sigma_m: float = 0.002
-    yaw_acc_psd: float = 1.0  # rad^2/s^3
+    yaw_acc_psd: float = 1.0  # PSD of the yaw jerk, rad^2/s^5
     yaw_sigma_rad: float = 0.01
 
 

@@ -143,6 +143,7 @@ class LeeController:
     """Lee-Leok-McClamroch geometric tracking controller on a derivative source.
 
     ``step(state, reference) -> Command``; ``diagnostics`` is refreshed each step with the
+    reference derivatives used (``v_d_est``, ``a_d_est``, as every controller names them), and the
     reference derivatives used and the tracking errors.
     """
 
@@ -253,8 +254,8 @@ class LeeController:
              -kR * e_R[2] - kW * e_W[2] + gyro[2] - feedforward[2])
 
         self.diagnostics = {
-            "ref_vel_ned_m_s": d.vel_ned_m_s,
-            "ref_acc_ned_m_s2": a_d,
+            "v_d_est": d.vel_ned_m_s,  # the reference velocity used (control-log key)
+            "a_d_est": a_d,  # the reference acceleration used (control-log key)
             "e_x_m": e_x,
             "e_x_norm_m": norm(e_x),
             "e_v_norm_m_s": norm(e_v),

@@ -77,6 +77,13 @@ class PaperController:
             "thrust_law": g.thrust_law.value,
         }
 
+    @property
+    def guard_counts(self) -> dict[str, int]:
+        """How often each discrete safeguard acted (PAPER_NOTES 8, 9; the R_c heading hold)."""
+        return {"eta_clamp_count": self.position.eta_clamp_count,
+                "projection_clamp_count": self.projection.clamp_count,
+                "heading_held_count": self.heading_held_count}
+
     def reset(self) -> None:
         self._t_prev: float | None = None
         self._r_c_prev: Mat3 | None = None
@@ -154,7 +161,7 @@ class PaperController:
         moment, e_r, e_w = moment_law(r, state.omega_frd_rad_s, r_d, omega_d, omega_d_dot,
                                       self.inertia, g.k_R_N_m, g.k_Omega_N_m_s)
         self.diagnostics = {
-            "e_x": e_x, "eta": eta, "v_d_est": v_d_est, "g1": g1, "f_d": f_d,
+            "e_x": e_x, "eta": eta, "v_d_est": v_d_est, "a_d_est": g1, "f_d": f_d,
             "R_c": r_c, "e_R": e_r, "e_Omega": e_w, "e_R_dc": e_r_dc,
             "omega_d_dot": omega_d_dot, "thrust_axis_cos": cos_c,
         }
