@@ -6,9 +6,9 @@ import statistics
 import time
 
 
-def bench_control(steps: int = 5000) -> dict:
+def bench_control(steps: int = 5000, sim_duration_s: float = 30.0) -> dict:
     """Median time of one control step of each controller, flying figure8 closed loop on the
-    F450 at 250 Hz, and the real-time factor of ``companion sim`` on figure8 (30 s)."""
+    F450 at 250 Hz, and the real-time factor of ``companion sim`` on figure8 (``sim_duration_s``)."""
     from sitl_model.physics import MultirotorPhysics, RigidBodyState
     from sitl_model.vehicle import load_vehicle
 
@@ -41,6 +41,6 @@ def bench_control(steps: int = 5000) -> dict:
         key = name.replace("-", "_")
         figures[f"{key}_step_us_median"] = statistics.median(times) * 1e6
         figures[f"{key}_step_us_p99"] = sorted(times)[int(0.99 * len(times))] * 1e6
-    result = run_simulation(vehicle, gains, trajectory, SimConfig(duration_s=30.0))
+    result = run_simulation(vehicle, gains, trajectory, SimConfig(duration_s=sim_duration_s))
     figures["sim_realtime_factor"] = result.metrics["sim_time_s"] / result.metrics["wall_time_s"]
     return figures

@@ -109,3 +109,14 @@ def test_gains_check_reports_each_condition(capsys):
     assert lemma1["holds"] and report["alpha2_N"] > 0
     gain3 = next(c for c in report["conditions"] if c["condition"].startswith("Gain3"))
     assert not gain3["holds"] and gain3["unit"] == "not unit-consistent"
+
+
+def test_bench_control_reports_every_controller():
+    from companion.bench import bench_control
+    from companion.sim import CONTROLLERS
+
+    figures = bench_control(steps=200, sim_duration_s=2.0)
+    for name in CONTROLLERS:
+        key = name.replace("-", "_")
+        assert 0 < figures[f"{key}_step_us_median"] <= figures[f"{key}_step_us_p99"]
+    assert figures["sim_realtime_factor"] > 0

@@ -111,6 +111,7 @@ class PaperController:
         self._t_prev = t
         g = self.gains
         x_d = reference.pos_ned_m
+        yaw_d = reference.yaw_rad
 
         # 1. reference derivative estimates (eqs. pos6-pos12)
         if self.filters is not None:
@@ -118,6 +119,9 @@ class PaperController:
             v_d_est = self.filters.g_xd
         else:  # extension: Kalman estimates feed the projection filter (eq. pos11)
             est = self.kalman.estimate(t, reference)
+            # the filter's position and heading, predicted to now, replace the raw sample:
+            # between samples a staircase x_d would jerk e_x (and R_c) at every new sample
+            x_d, yaw_d = est.pos_ned_m, est.yaw_rad
             v_d_est = est.vel_ned_m_s
             if dt > 0.0:
                 k = -math.expm1(-dt / g.gamma21_s)  # exact for the held estimate
@@ -139,7 +143,7 @@ class PaperController:
         f_d = self.position.virtual_control(g1, th, eta)  # eq. (pos5)
 
         # 3. desired attitude (eq. Rc)
-        r_c, held = desired_attitude(f_d, reference.yaw_rad, self._r_c_prev,
+        r_c, held = desired_attitude(f_d, yaw_d, self._r_c_prev,
                                      HEADING_TURN_RATE_RAD_S * dt)
         self.heading_held_count += held
 
