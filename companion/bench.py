@@ -8,7 +8,8 @@ import time
 
 def bench_control(steps: int = 5000, sim_duration_s: float = 30.0) -> dict:
     """Median time of one control step of each controller, flying figure8 closed loop on the
-    F450 at 250 Hz, and the real-time factor of ``companion sim`` on figure8 (``sim_duration_s``)."""
+    F450 at 250 Hz, and the real-time factor of ``companion sim`` on figure8
+    (``sim_duration_s`` long)."""
     from sitl_model.physics import MultirotorPhysics, RigidBodyState
     from sitl_model.vehicle import load_vehicle
 
