@@ -42,21 +42,19 @@ def extension_variants(gains, noise_m):
     """Kalman estimator, measured velocity, tunable stiffness; k_alpha kept inside Lemma 1."""
     base = gains.paper
     h2_bound = base.h2_m_s2 * (1.0 + base.eps0) ** 0.5
-    for stiffness in (2.0, 4.0, 6.0):
+    for stiffness in (2.0, 3.0):
         k_alpha_max = 9.80665 - h2_bound - stiffness
-        for k_alpha in (2.0, 4.0):
-            k_alpha = min(k_alpha, 0.95 * k_alpha_max)
-            if k_alpha <= 0:
-                continue
+        k_alpha = min(4.0, 0.95 * k_alpha_max)
+        for gamma21 in (0.02, 0.04):
             for ga in (0.01, 0.02):
-                for psd in (20.0, 100.0):
+                for psd in (5.0, 20.0):
                     p = replace(base, estimator="kalman", feedback=PositionFeedback.VELOCITY,
-                                stiffness_s2=stiffness, k_alpha=k_alpha, gamma21_s=0.02,
-                                gamma3_s=ga, gamma4_s=ga,
+                                stiffness_s2=stiffness, k_alpha=k_alpha, alpha_x=1.5,
+                                gamma21_s=gamma21, gamma3_s=ga, gamma4_s=ga,
                                 kalman=replace(base.kalman, snap_psd=psd,
                                                measurement_sigma_m=noise_m))
-                    yield (f"ext k_x={stiffness} k_alpha={k_alpha:.2f} gamma3,4={ga} "
-                           f"psd={psd}", "paper", replace(gains, paper=p))
+                    yield (f"ext k_x={stiffness} k_alpha={k_alpha:.2f} gamma21={gamma21} "
+                           f"gamma3,4={ga} psd={psd}", "paper", replace(gains, paper=p))
 
 
 def main(argv=None) -> int:

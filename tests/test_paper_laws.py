@@ -29,18 +29,21 @@ H2, EPS0 = 3.0, 0.1
 
 
 @settings(max_examples=300)
-@given(vectors, st.tuples(*[st.floats(-ETA_LIMIT, ETA_LIMIT)] * 3), rotations())
-def test_lemma1_bounds_on_f_d(e_x, eta, rot):
+@given(vectors, st.tuples(*[st.floats(-ETA_LIMIT, ETA_LIMIT)] * 3), rotations(),
+       st.sampled_from([(2.0, K_ALPHA), (3.0, 3.0), (1.0, 4.5)]))
+def test_lemma1_bounds_on_f_d(e_x, eta, rot, stiffness_and_k_alpha):
     """Lemma 1 with the projection's real bound |g1| <= h2 sqrt(1 + eps0) (PAPER_NOTES 4):
-    |f_d| <= alpha1 and f_d,z >= alpha2 = m (g - h2 sqrt(1+eps0) - 2 - k_alpha) > 0."""
-    loop = PositionLoop(M, K_ALPHA, ALPHA_X, ALPHA_F)
+    |f_d| <= alpha1 and f_d,z >= alpha2 = m (g - h2 sqrt(1+eps0) - k_x - k_alpha) > 0, with
+    the paper's k_x = 2 and with the stiffness extension."""
+    k_x, k_alpha = stiffness_and_k_alpha
+    loop = PositionLoop(M, k_alpha, ALPHA_X, ALPHA_F, stiffness_s2=k_x)
     bound = H2 * math.sqrt(1 + EPS0)
     g1 = la.mat_vec(rot, (bound, 0.0, 0.0))  # any direction, on the bound
     th = tuple(math.tanh(c) for c in e_x)
     f_d = loop.virtual_control(g1, th, eta)
-    alpha1 = M * (GRAVITY_M_S2 + bound + 2 * math.sqrt(3) + math.sqrt(3) * K_ALPHA)
-    alpha2 = M * (GRAVITY_M_S2 - bound - 2 - K_ALPHA)
-    assert K_ALPHA < GRAVITY_M_S2 - bound - 2  # the gain condition (Gain_K) holds here
+    alpha1 = M * (GRAVITY_M_S2 + bound + math.sqrt(3) * k_x + math.sqrt(3) * k_alpha)
+    alpha2 = M * (GRAVITY_M_S2 - bound - k_x - k_alpha)
+    assert k_alpha < GRAVITY_M_S2 - bound - k_x  # the gain condition (Gain_K) holds here
     assert la.norm(f_d) <= alpha1 + 1e-9
     assert f_d[2] >= alpha2 - 1e-9 > 0
 

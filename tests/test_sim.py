@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import json
+import math
 
+import numpy as np
 import pytest
 
 from companion.cli.main import main
@@ -120,3 +122,29 @@ def test_bench_control_reports_every_controller():
         key = name.replace("-", "_")
         assert 0 < figures[f"{key}_step_us_median"] <= figures[f"{key}_step_us_p99"]
     assert figures["sim_realtime_factor"] > 0
+
+
+@pytest.mark.parametrize("reference", ["circle", "target"])
+def test_extension_on_a_noisy_low_rate_target(f450, reference, tmp_path):
+    """30 Hz, +-20 % jitter, 2 mm noise: the paper's filters at the clean defaults diverge
+    (PAPER_NOTES 11); the extension (Kalman estimator through the projection) tracks within
+    1.5 times lee-kf with the commanded thrust positive throughout and |g1| bounded."""
+    config = SimConfig(duration_s=20, reference_rate_hz=30, reference_jitter=0.2,
+                       reference_noise_m=0.002, seed=1)
+    trajectory = load_trajectory(reference)
+    nominal = run_simulation(f450, load_gains("default"), trajectory, config).metrics
+    assert nominal["diverged"]
+    preset = load_gains("noisy-extended-2mm")
+    config.log_path = tmp_path / "ext.csv"
+    ext = run_simulation(f450, preset, trajectory, config).metrics
+    rows = np.genfromtxt(config.log_path, delimiter=",", names=True)
+    g1_norm = np.sqrt(rows["est_ax_m_s2"] ** 2 + rows["est_ay_m_s2"] ** 2
+                      + rows["est_az_m_s2"] ** 2)
+    p = preset.paper
+    assert g1_norm.max() <= p.h2_m_s2 * math.sqrt(1 + p.eps0) + 1e-12
+    config.log_path = None
+    config.controller = "lee-kf"
+    lee = run_simulation(f450, preset, trajectory, config).metrics
+    assert ext["controller"] == "paper-ext" and ext["estimator"] == "kalman"
+    assert not ext["diverged"] and ext["min_thrust_cmd_N"] > 0
+    assert ext["rms_position_error_m"] <= 1.5 * lee["rms_position_error_m"]

@@ -9,6 +9,16 @@ One step (all pure; no I/O):
 4. the auxiliary SO(3) filter R_d, Omega_d, Omega_d' (eqs. att3-att4, signs corrected);
 5. thrust (eq. pos4, or the lee / kar laws) and moment (eq. att8).
 
+Extension beyond the paper (``estimator: kalman`` in the gains file, named "paper-ext"): a
+constant-jerk Kalman filter on the reference samples replaces eqs. (pos6)-(pos10). Its position
+and heading, predicted to the control time, stand in for the raw sample (so e_x and R_c do not
+step at each new sample of a slow reference), its velocity feeds the velocity form of the
+position loop, and its acceleration, led by gamma21 times its jerk (a first-order filter of
+a + gamma21 a' follows a linearly changing a without lag), is the input of the same projection
+filter (pos11), so |g1| stays within h2 sqrt(1 + eps0) and the thrust bounded and positive.
+With the tunable stiffness of ``position.py`` this is the form shipped for noisy, low-rate
+targets.
+
 Filter states are advanced over the step from the previous call with the previous inputs
 held (zero-order hold), then evaluated with the new inputs, so any step length, regular or
 not, is handled the same way. Time comes from ``state.t_s`` (the vehicle's clock).
@@ -128,7 +138,10 @@ class PaperController:
                 a, g1p = self._acc_est_held, self.projection.g1
                 self.projection.apply_increment(k * (a[0] - g1p[0]), k * (a[1] - g1p[1]),
                                                 k * (a[2] - g1p[2]))
-            self._acc_est_held = est.acc_ned_m_s2
+            # lead the projection filter's input by its own lag: a first-order filter of
+            # a + gamma21 a' follows a linearly changing a without lag
+            a, j, lead = est.acc_ned_m_s2, est.jerk_ned_m_s3, g.gamma21_s
+            self._acc_est_held = (a[0] + lead * j[0], a[1] + lead * j[1], a[2] + lead * j[2])
             g1 = self.projection.g1
 
         # 2. position loop (eqs. pos1-pos5)
