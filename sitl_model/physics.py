@@ -249,11 +249,13 @@ class MultirotorPhysics:
     def set_wrench(self, thrust_N: float, moment_Nm: Vec3) -> tuple[float, Vec3]:
         """Command a total thrust (N) and body moment (N m) through the allocation ``Gamma^-1``.
 
-        Each rotor is saturated to ``[0, max_thrust_N]`` on its own, which can change the
-        moment (and thrust) actually produced: returns the realized ``(f, M)`` of the
-        saturated commands (the steady-state wrench, once the motor lag has settled).
+        Beyond the rotors' limits the wrench is given up in the mixer's order (yaw first, then
+        roll and pitch, keeping thrust; ``VehicleModel.rotor_thrusts_prioritized``): returns
+        the realized ``(f, M)`` of the resulting commands (the steady-state wrench, once the
+        motor lag has settled).
         """
-        cmd = self.set_rotor_commands(self.vehicle.rotor_thrusts_for(thrust_N, moment_Nm))
+        cmd = self.set_rotor_commands(
+            self.vehicle.rotor_thrusts_prioritized(thrust_N, moment_Nm))
         return self.vehicle.wrench_from_thrusts(cmd)
 
     def set_external_wrench(self, force_ned_N: Vec3 = ZERO3, moment_frd_Nm: Vec3 = ZERO3) -> None:

@@ -174,6 +174,39 @@ class VehicleModel:
             a0 * thrust_N + a1 * mx + a2 * my + a3 * mz for a0, a1, a2, a3 in self._allocation_rows
         )
 
+    def rotor_thrusts_prioritized(self, thrust_N: float, moment_Nm: Vec3) -> tuple[float, ...]:
+        """Rotor thrusts (N) for ``(f, M)`` within ``[0, max_thrust_N]``, giving up the least
+        important part first, as a multicopter mixer does (written choice, DESIGN.md):
+
+        1. the total thrust is clipped to what all rotors can give together;
+        2. roll and pitch are scaled down together, keeping their direction, until they fit
+           on top of that thrust;
+        3. yaw gets what room is left (scaled down, not clipped rotor by rotor), since it is
+           the weakest and least urgent axis.
+
+        Unsaturated, this is exactly :meth:`rotor_thrusts_for`.
+        """
+        mx, my, mz = moment_Nm
+        rows = self._allocation_rows
+        tops = self._max_thrusts
+        f = min(max(thrust_N, 0.0), self.max_total_thrust_N)
+        base = [a0 * f for a0, _, _, _ in rows]
+        # the pure thrust share can exceed a rotor's limit on an asymmetric vehicle
+        s0 = min((top / b for b, top in zip(base, tops, strict=True) if b > top), default=1.0)
+        if s0 < 1.0:
+            base = [b * s0 for b in base]
+        rp = [a1 * mx + a2 * my for _, a1, a2, _ in rows]
+        s_rp = _largest_fit(base, rp, tops)
+        mid = [b + s_rp * d for b, d in zip(base, rp, strict=True)]
+        yaw = [a3 * mz for _, _, _, a3 in rows]
+        s_y = _largest_fit(mid, yaw, tops)
+        return tuple(min(max(m + s_y * d, 0.0), top)
+                     for m, d, top in zip(mid, yaw, tops, strict=True))
+
+    @cached_property
+    def _max_thrusts(self) -> tuple[float, ...]:
+        return tuple(r.max_thrust_N for r in self.rotors)
+
     def wrench_from_thrusts(self, thrusts_N) -> tuple[float, Vec3]:
         """``Gamma T``: ``(f (N), M (N m, body FRD))`` produced by rotor thrusts ``T``."""
         f = mx = my = mz = 0.0
@@ -271,6 +304,17 @@ class VehicleModel:
 
 
 # --- loading --------------------------------------------------------------------------------
+
+
+def _largest_fit(base: list[float], delta: list[float], tops: tuple[float, ...]) -> float:
+    """Largest ``s`` in [0, 1] with ``0 <= base_i + s delta_i <= top_i`` for every rotor."""
+    s = 1.0
+    for b, d, top in zip(base, delta, tops, strict=True):
+        if d > 0.0 and b + d > top:
+            s = min(s, max(top - b, 0.0) / d)
+        elif d < 0.0 and b + d < 0.0:
+            s = min(s, max(b, 0.0) / -d)
+    return s
 
 
 def load_vehicle(name_or_path: str | Path) -> VehicleModel:

@@ -199,19 +199,29 @@ def test_without_motor_lag_thrust_equals_command():
     assert sim.rotor_wrench()[0] == pytest.approx(10.0, rel=1e-15)
 
 
-def test_wrench_beyond_the_rotors_is_clipped_per_rotor():
+def test_wrench_beyond_the_rotors_gives_up_yaw_then_roll_pitch():
     sim = MultirotorPhysics(F450, motor_lag=False)
     f, m = sim.set_wrench(100.0, (0.0, 0.0, 0.0))
     assert sim.rotor_commands_N == (8.5,) * 4
     assert f == pytest.approx(34.0) and la.norm(m) < 1e-15
-    # a yaw moment beyond reach at hover thrust: the cw rotors clip at 0, the realized
-    # moment is what the clipped thrusts give
-    f, m = sim.set_wrench(F450.weight_N, (0.0, 0.0, 1.0))
+    # a yaw moment beyond reach at hover thrust: thrust and roll/pitch are kept, yaw is
+    # reduced to what fits
+    f, m = sim.set_wrench(F450.weight_N, (0.02, -0.01, 1.0))
     cmd = sim.rotor_commands_N
     assert all(0.0 <= c <= 8.5 for c in cmd)
     assert (f, m) == F450.wrench_from_thrusts(cmd)
+    assert f == pytest.approx(F450.weight_N, rel=1e-12)
+    assert m[0] == pytest.approx(0.02, abs=1e-12) and m[1] == pytest.approx(-0.01, abs=1e-12)
     assert 0.0 < m[2] < 1.0
     np.testing.assert_allclose(sim.rotor_wrench()[1], m, atol=1e-15)
+    # roll beyond reach: thrust kept, roll scaled down to fit, no yaw invented
+    f, m = sim.set_wrench(F450.weight_N, (5.0, 0.0, 0.0))
+    assert f == pytest.approx(F450.weight_N, rel=1e-12)
+    assert 0.0 < m[0] < 5.0 and abs(m[1]) < 1e-12 and abs(m[2]) < 1e-12
+    # unsaturated it is the exact inverse of the mixing matrix
+    wrench = (F450.weight_N, (0.01, 0.02, 0.003))
+    assert np.allclose(F450.rotor_thrusts_prioritized(*wrench), F450.rotor_thrusts_for(*wrench),
+                       rtol=0, atol=1e-15)
     sim.set_rotor_commands((-3.0, 9.0, 4.0, 4.0))
     assert sim.rotor_commands_N == (0.0, 8.5, 4.0, 4.0)
     with pytest.raises(ValueError, match="expected 4"):

@@ -148,3 +148,14 @@ def test_extension_on_a_noisy_low_rate_target(f450, reference, tmp_path):
     assert ext["controller"] == "paper-ext" and ext["estimator"] == "kalman"
     assert not ext["diverged"] and ext["min_thrust_cmd_N"] > 0
     assert ext["rms_position_error_m"] <= 1.5 * lee["rms_position_error_m"]
+
+
+@pytest.mark.parametrize("controller", ["paper", "lee-exact"])
+def test_the_lee2010_vehicle_flies_the_figure8(controller):
+    """The heavier vehicle with its tiny yaw authority (c_tf = 8e-4 m): the mixer gives up
+    yaw first, so tracking is unaffected."""
+    vehicle = load_vehicle("lee2010")
+    m = run_simulation(vehicle, load_gains("lee2010"), load_trajectory("figure8"),
+                       SimConfig(controller=controller, duration_s=15)).metrics
+    assert not m["diverged"] and m["min_thrust_cmd_N"] > 0
+    assert m["rms_position_error_m"] <= (0.03 if controller == "paper" else 0.001)
