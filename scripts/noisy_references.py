@@ -47,7 +47,7 @@ def extension_variants(gains, noise_m):
         k_alpha = min(4.0, 0.95 * k_alpha_max)
         for gamma21 in (0.02, 0.04):
             for ga in (0.01, 0.02):
-                for psd in (5.0, 20.0):
+                for psd in (20.0, 100.0):
                     p = replace(base, estimator="kalman", feedback=PositionFeedback.VELOCITY,
                                 stiffness_s2=stiffness, k_alpha=k_alpha, alpha_x=1.5,
                                 gamma21_s=gamma21, gamma3_s=ga, gamma4_s=ga,

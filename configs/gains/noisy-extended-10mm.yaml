@@ -10,7 +10,7 @@ paper:
   reference_filters: {gamma21_s: 0.04, h2_m_s2: 3.0, eps0: 0.1}
   attitude_filter: {gamma3_s: 0.01, gamma4_s: 0.01}
   attitude: {k_R_N_m: 13.05, k_Omega_N_m_s: 0.783}
-  estimator: {type: kalman, snap_psd: 20.0, measurement_sigma_m: 0.01}
+  estimator: {type: kalman, snap_psd: 100.0, measurement_sigma_m: 0.01}
 lee:
   kalman_snap_psd: 20.0
   kalman_measurement_sigma_m: 0.01

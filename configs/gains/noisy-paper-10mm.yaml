@@ -6,7 +6,7 @@ description: paper's controller for noisy (10 mm), low-rate (30 Hz) targets
 paper:
   position: {k_alpha: 4.5, alpha_x: 1.5, alpha_f: 3.0}
   reference_filters: {gamma1_s: 0.1, gamma2_s: 0.1, gamma21_s: 0.1, h2_m_s2: 3.0, eps0: 0.1}
-  attitude_filter: {gamma3_s: 0.05, gamma4_s: 0.05}
+  attitude_filter: {gamma3_s: 0.02, gamma4_s: 0.02}
   attitude: {k_R_N_m: 13.05, k_Omega_N_m_s: 0.783}
 lee:
   kalman_snap_psd: 20.0
