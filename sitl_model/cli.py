@@ -1,0 +1,129 @@
+"""``sitl-vehicle``: the built-in SITL vehicle on the command line (parsing and printing only)."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import signal
+import sys
+
+from companion.config_io import ConfigError
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from .links import DEFAULT_LINKS
+
+    parser = argparse.ArgumentParser(
+        prog="sitl-vehicle",
+        description="A simulated multirotor that speaks MAVLink 2 like a PX4 or ArduPilot "
+                    "autopilot: it starts on the ground, disarmed, in Hold (PX4) or LOITER "
+                    "(ArduPilot), and needs no RC.")
+    parser.add_argument("--vehicle", default="f450",
+                        help="built-in vehicle name or vehicle YAML file (default f450)")
+    parser.add_argument("--autopilot", choices=("px4", "ardupilot"), default="px4",
+                        help="which autopilot to emulate (default px4, v1.13 semantics)")
+    parser.add_argument("--listen", action="append", metavar="URL", default=None,
+                        help="a link, repeatable: udpout:HOST:PORT (send to a listener, as PX4 "
+                             "SITL does), udpin:HOST:PORT, tcpin:HOST:PORT, or a serial device "
+                             f"path (default: {' and '.join(DEFAULT_LINKS)})")
+    parser.add_argument("--baud", type=int, default=921600, help="serial baud rate")
+    parser.add_argument("--clock", choices=("lockstep", "realtime"), default="realtime",
+                        help="lockstep: physics waits for each setpoint (fast, reproducible); "
+                             "realtime: wall-clock paced (default)")
+    parser.add_argument("--speed", type=float, default=1.0,
+                        help="realtime only: run N times faster than real time")
+    parser.add_argument("--loop-rate", type=float, default=500.0, metavar="HZ",
+                        help="autopilot loop and fastest telemetry rate (default 500)")
+    parser.add_argument("--physics-rate", type=float, default=1000.0, metavar="HZ",
+                        help="physics integration rate (default 1000)")
+    parser.add_argument("--lockstep-timeout-ms", type=float, default=100.0,
+                        help="lockstep: wall time to wait for a setpoint before holding the "
+                             "last one (default 100)")
+    parser.add_argument("--wind", default=None, metavar="N,E,D[,GUST]",
+                        help="mean wind in NED m/s and optional gust strength m/s")
+    parser.add_argument("--sensor-noise", default=None, metavar="POS,VEL,ATT,GYRO",
+                        help="published-state noise: m, m/s, rad, rad/s (1 sigma)")
+    parser.add_argument("--mass-scale", type=float, default=1.0,
+                        help="true mass / vehicle-file mass (model mismatch)")
+    parser.add_argument("--inertia-scale", type=float, default=1.0,
+                        help="true inertia / vehicle-file inertia")
+    parser.add_argument("--no-motor-lag", action="store_true", help="motors respond at once")
+    parser.add_argument("--seed", type=int, default=0, help="seed of noise and gusts")
+    parser.add_argument("--params", default=None, metavar="FILE",
+                        help="YAML file of autopilot parameters (NAME: value)")
+    parser.add_argument("--duration", type=float, default=None, metavar="S",
+                        help="stop after S seconds of simulated time (default: run until "
+                             "Ctrl-C or SIGTERM)")
+    parser.add_argument("-v", "--verbose", action="store_true", help="log status text")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
+                        format="sitl-vehicle: %(message)s")
+    try:
+        vehicle_sim = _build(args)
+    except (ConfigError, ValueError, OSError) as exc:
+        print(f"sitl-vehicle: error: {exc}", file=sys.stderr)
+        return 2
+
+    def stop(signum, frame):
+        vehicle_sim.stop()
+
+    signal.signal(signal.SIGINT, stop)
+    signal.signal(signal.SIGTERM, stop)
+    ap = vehicle_sim.autopilot
+    print(f"sitl-vehicle: {vehicle_sim.vehicle.name} as {ap.profile.value} "
+          f"{'.'.join(map(str, ap.version))}, {args.clock} clock, links: "
+          f"{', '.join(link.url for link in vehicle_sim.links.links)}", flush=True)
+    try:
+        vehicle_sim.run(args.duration if args.duration is not None else float("inf"))
+    finally:
+        vehicle_sim.links.close()
+    print(f"sitl-vehicle: stopped at t = {vehicle_sim.t_s:.3f} s", flush=True)
+    return 0
+
+
+def _build(args):
+    import numpy as np
+
+    from sitl_model import realism
+    from sitl_model.links import DEFAULT_LINKS, LinkSet
+    from sitl_model.modes import Profile
+    from sitl_model.sitl import SitlConfig, SitlVehicle
+    from sitl_model.vehicle import load_vehicle
+
+    for name, value in (("--speed", args.speed), ("--loop-rate", args.loop_rate),
+                        ("--physics-rate", args.physics_rate),
+                        ("--mass-scale", args.mass_scale),
+                        ("--inertia-scale", args.inertia_scale)):
+        if not value > 0:
+            raise ValueError(f"{name} must be positive, got {value}")
+    vehicle = load_vehicle(args.vehicle)
+    rng = np.random.default_rng(args.seed)
+    wind = None
+    if args.wind:
+        w = realism.parse_wind(args.wind)
+        wind = realism.WindModel(rng, **w) if isinstance(w, dict) else realism.WindModel(rng, *w)
+    sensor = None
+    if args.sensor_noise:
+        n = realism.parse_sensor_noise(args.sensor_noise)
+        sensor = realism.SensorModel(rng, **n) if isinstance(n, dict) else \
+            realism.SensorModel(rng, *n)
+    true_vehicle = None
+    if args.mass_scale != 1.0 or args.inertia_scale != 1.0:
+        true_vehicle = realism.perturbed_vehicle(vehicle, args.mass_scale, args.inertia_scale)
+    config = SitlConfig(profile=Profile(args.autopilot), clock=args.clock, speed=args.speed,
+                        loop_rate_hz=args.loop_rate, physics_rate_hz=args.physics_rate,
+                        lockstep_timeout_s=args.lockstep_timeout_ms / 1000.0,
+                        sensor_model=sensor, wind=wind, motor_lag=not args.no_motor_lag)
+    links = LinkSet(args.listen or DEFAULT_LINKS, args.baud)
+    sim = SitlVehicle(vehicle, links, config, true_vehicle)
+    if args.params:
+        sim.autopilot.params.load_file(args.params)
+    return sim
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

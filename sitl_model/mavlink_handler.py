@@ -1,0 +1,247 @@
+"""MAVLink messages in, autopilot calls and replies out, for the SITL vehicle.
+
+Replies to a request go back on the link it came from; status text goes to every link.
+Messages for another system are ignored; malformed setpoints (NaN, a zero quaternion) are
+refused and counted, never flown.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+from pymavlink.dialects.v20 import common as mav
+
+from .autopilot import Autopilot, Setpoint
+from .flight_control import PositionSetpoint
+from .modes import Profile, decode_mode, decode_px4_custom_mode
+from .params import INT32, REAL32
+
+# capability bit 2048, once SET_ACTUATOR_TARGET (now "reserved" in common.xml); PX4 v1.13 sets it
+SET_ACTUATOR_TARGET_CAPABILITY = 2048
+FORCE_MAGIC = 21196  # MAV_CMD_COMPONENT_ARM_DISARM param2: force
+ACCEPTED, DENIED, UNSUPPORTED = (mav.MAV_RESULT_ACCEPTED, mav.MAV_RESULT_DENIED,
+                                 mav.MAV_RESULT_UNSUPPORTED)
+_SETPOINTS = ("SET_ACTUATOR_CONTROL_TARGET", "SET_ATTITUDE_TARGET",
+              "SET_POSITION_TARGET_LOCAL_NED")
+
+
+def version_word(version: tuple[int, int, int]) -> int:
+    """AUTOPILOT_VERSION.flight_sw_version: major, minor, patch, FIRMWARE_VERSION_TYPE_OFFICIAL."""
+    major, minor, patch = version
+    return (major << 24) | (minor << 16) | (patch << 8) | mav.FIRMWARE_VERSION_TYPE_OFFICIAL
+
+
+class MavlinkHandler:
+    """Applies incoming messages to an :class:`Autopilot`; builds replies with ``enc``."""
+
+    def __init__(self, autopilot: Autopilot, enc, system_id: int = 1, component_id: int = 1):
+        self.ap = autopilot
+        self.enc = enc
+        self.system_id = system_id
+        self.component_id = component_id
+        self.rejected_setpoints = 0
+        self.ignored_other_system = 0
+        self.on_set_interval = None  # callback(link, msg_id, interval_us) -> bool
+        self.on_request_message = None  # callback(msg_id) -> message or None
+
+    def is_setpoint(self, msg) -> bool:
+        return msg.get_type() in _SETPOINTS
+
+    def handle(self, link, msg, t: float) -> list:
+        """Apply ``msg``; returns the replies for ``link``."""
+        kind = msg.get_type()
+        target = getattr(msg, "target_system", None)
+        if target not in (None, 0, self.system_id):
+            self.ignored_other_system += 1
+            return []
+        method = getattr(self, "_on_" + kind.lower(), None)
+        return method(link, msg, t) if method is not None else []
+
+    # --- commands --------------------------------------------------------------------------
+
+    def _ack(self, msg, command: int, result: int, why: str | None = None) -> list:
+        out = [self.enc.command_ack_encode(command, result, 0, 0, msg.get_srcSystem(),
+                                           msg.get_srcComponent())]
+        if why:
+            self.ap.say(why, 4)
+        return out
+
+    def _on_command_int(self, link, msg, t):
+        return self._on_command_long(link, msg, t)
+
+    def _on_command_long(self, link, msg, t):
+        c = msg.command
+        p = [getattr(msg, f"param{i}", 0.0) for i in range(1, 8)]
+        if msg.get_type() == "COMMAND_INT":  # params 5-7 are x, y, z there
+            p[4], p[5], p[6] = msg.x, msg.y, msg.z
+        ap = self.ap
+        if c == mav.MAV_CMD_COMPONENT_ARM_DISARM:
+            why = ap.arm(p[0] > 0.5, int(round(p[1])) == FORCE_MAGIC, t)
+            return self._ack(msg, c, DENIED if why else ACCEPTED, why)
+        if c == mav.MAV_CMD_DO_SET_MODE:
+            mode = self._requested_mode(int(p[1]), int(p[2]))
+            why = ap.request_mode(mode, t)
+            return self._ack(msg, c, DENIED if why else ACCEPTED, why)
+        if c == mav.MAV_CMD_NAV_TAKEOFF:
+            why = ap.takeoff(p[6] if ap.profile is Profile.ARDUPILOT else math.nan, t)
+            return self._ack(msg, c, DENIED if why else ACCEPTED, why)
+        if c == mav.MAV_CMD_NAV_LAND:
+            why = ap.land(t)
+            return self._ack(msg, c, DENIED if why else ACCEPTED, why)
+        if c == mav.MAV_CMD_SET_MESSAGE_INTERVAL:
+            ok = self.on_set_interval and self.on_set_interval(link, int(p[0]), p[1])
+            return self._ack(msg, c, ACCEPTED if ok else DENIED,
+                             None if ok else f"Message {int(p[0])} cannot be streamed")
+        if c == mav.MAV_CMD_REQUEST_MESSAGE:  # the ack first, then the message, as PX4 does
+            reply = self.on_request_message(int(p[0])) if self.on_request_message else None
+            return self._ack(msg, c, ACCEPTED if reply is not None else UNSUPPORTED) + (
+                [reply] if reply is not None else [])
+        if c == mav.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
+            return self._ack(msg, c, ACCEPTED) + [self.autopilot_version()]
+        return self._ack(msg, c, UNSUPPORTED)
+
+    def _requested_mode(self, main_or_number: int, sub: int):
+        return decode_mode(self.ap.profile, main_or_number, sub)
+
+    def _on_set_mode(self, link, msg, t):
+        if self.ap.profile is Profile.PX4:
+            main, sub = decode_px4_custom_mode(msg.custom_mode)
+            mode = decode_mode(Profile.PX4, main, sub)
+        else:
+            mode = decode_mode(Profile.ARDUPILOT, msg.custom_mode)
+        why = self.ap.request_mode(mode, t)
+        if why:
+            self.ap.say(why, 4)
+        return [self.enc.command_ack_encode(mav.MAV_CMD_DO_SET_MODE, DENIED if why else ACCEPTED,
+                                            0, 0, msg.get_srcSystem(), msg.get_srcComponent())]
+
+    # --- setpoints -------------------------------------------------------------------------
+
+    def _reject(self, why: str) -> list:
+        self.rejected_setpoints += 1
+        if self.rejected_setpoints in (1, 10, 100, 1000):
+            self.ap.say(f"Setpoint rejected ({self.rejected_setpoints} so far): {why}", 4)
+        return []
+
+    def _on_set_actuator_control_target(self, link, msg, t):
+        if msg.group_mlx != 0:
+            return self._reject(f"actuator group {msg.group_mlx} (only group 0 is flown)")
+        c = list(msg.controls[:4])
+        if not all(math.isfinite(v) for v in c):
+            return self._reject("non-finite actuator control")
+        controls = (_clip(c[0], -1, 1), _clip(c[1], -1, 1), _clip(c[2], -1, 1),
+                    _clip(c[3], 0, 1))
+        self.ap.accept_setpoint(Setpoint("actuator", t, controls=controls))
+        return []
+
+    def _on_set_attitude_target(self, link, msg, t):
+        mask = msg.type_mask
+        q = tuple(msg.q)
+        ignore_att = bool(mask & mav.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE)
+        norm = math.sqrt(sum(v * v for v in q)) if all(math.isfinite(v) for v in q) else 0.0
+        if not ignore_att and not 0.5 < norm < 1.5:
+            return self._reject(f"attitude quaternion {q} is not a rotation")
+        rates = (msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate)
+        rate_bits = (mav.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE,
+                     mav.ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE,
+                     mav.ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE)
+        rates = tuple(0.0 if mask & b else r for r, b in zip(rates, rate_bits, strict=True))
+        if not all(math.isfinite(r) for r in rates) or not math.isfinite(msg.thrust):
+            return self._reject("non-finite body rate or thrust")
+        q_unit = tuple(v / norm for v in q) if not ignore_att else (1.0, 0.0, 0.0, 0.0)
+        ignore_thrust = bool(mask & mav.ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE)
+        prev = self.ap.setpoint
+        thrust = prev.thrust if ignore_thrust and prev is not None else _clip(msg.thrust, 0, 1)
+        self.ap.accept_setpoint(Setpoint(
+            "attitude", t, q=q_unit, rates=rates, thrust=thrust,
+            ignore_rates=all(mask & b for b in rate_bits), ignore_attitude=ignore_att,
+            ignore_thrust=ignore_thrust))
+        return []
+
+    def _on_set_position_target_local_ned(self, link, msg, t):
+        if msg.coordinate_frame != mav.MAV_FRAME_LOCAL_NED:
+            return self._reject(f"position target frame {msg.coordinate_frame} (only "
+                                "MAV_FRAME_LOCAL_NED)")
+        mask = msg.type_mask
+        pos = None if mask & 0b111 else (msg.x, msg.y, msg.z)
+        vel = (0.0, 0.0, 0.0) if mask & 0b111000 else (msg.vx, msg.vy, msg.vz)
+        values = (*(pos or ()), *vel, msg.yaw)
+        if not all(math.isfinite(v) for v in values):
+            return self._reject("non-finite position target")
+        yaw = msg.yaw if not mask & 1024 else 0.0
+        self.ap.accept_setpoint(Setpoint("position", t,
+                                         position=PositionSetpoint(pos, vel, yaw)))
+        return []
+
+    # --- parameters ------------------------------------------------------------------------
+
+    def param_value(self, name: str):
+        store = self.ap.params
+        spec = store.specs[name]
+        return self.enc.param_value_encode(name.encode(), store.wire_value(name),
+                                           INT32 if spec.kind == INT32 else REAL32,
+                                           len(store.order), store.order.index(name))
+
+    def _on_param_request_list(self, link, msg, t):
+        return [self.param_value(n) for n in self.ap.params.order]
+
+    def _on_param_request_read(self, link, msg, t):
+        store = self.ap.params
+        name = _param_name(msg.param_id)
+        if msg.param_index >= 0 and msg.param_index < len(store.order):
+            name = store.order[msg.param_index]
+        return [self.param_value(name)] if name in store.specs else []
+
+    def _on_param_set(self, link, msg, t):
+        store = self.ap.params
+        name = _param_name(msg.param_id)
+        if name not in store.specs:
+            self.ap.say(f"Parameter {name} unknown", 4)
+            return []
+        why = store.set(name, store.from_wire(name, msg.param_value, msg.param_type))
+        if why:
+            self.ap.say(f"Parameter refused: {why}", 4)
+        return [self.param_value(name)]  # the value now in force, as autopilots answer
+
+    # --- time and liveness ----------------------------------------------------------------
+
+    def _on_timesync(self, link, msg, t):
+        if msg.tc1 != 0:
+            return []
+        # tc1 = 0 marks a request, so the vehicle's clock in ns is never sent as 0
+        return [self.enc.timesync_encode(max(1, int(t * 1e9)), msg.ts1)]
+
+    def _on_ping(self, link, msg, t):
+        if msg.target_system != 0:
+            return []
+        return [self.enc.ping_encode(msg.time_usec, msg.seq, msg.get_srcSystem(),
+                                     msg.get_srcComponent())]
+
+    def _on_mission_request_list(self, link, msg, t):
+        return [self.enc.mission_count_encode(msg.get_srcSystem(), msg.get_srcComponent(), 0)]
+
+    def autopilot_version(self):
+        ap = self.ap
+        caps = (mav.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT | mav.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+                | mav.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
+                | mav.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+                | mav.MAV_PROTOCOL_CAPABILITY_MAVLINK2)
+        if ap.profile is Profile.PX4:
+            caps |= (SET_ACTUATOR_TARGET_CAPABILITY
+                     | mav.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE)
+        else:
+            caps |= mav.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST
+        return self.enc.autopilot_version_encode(
+            caps, version_word(ap.version), 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0,
+            int(time.time()) & 0xFFFF)
+
+
+def _clip(v: float, lo: float, hi: float) -> float:
+    return lo if v < lo else hi if v > hi else v
+
+
+def _param_name(raw) -> str:
+    if isinstance(raw, bytes):
+        raw = raw.decode("ascii", "replace")
+    return raw.split("\x00", 1)[0]

@@ -1,0 +1,251 @@
+"""Normalized actuator controls and the SITL's multicopter mixer (PX4-like saturation handling).
+
+Normalization (:class:`ActuatorScales`, shared with the companion's allocation)
+--------------------------------------------------------------------------------
+Let ``A`` be the vehicle's allocation matrix (n x 4, ``T = A [f, Mx, My, Mz]``) and ``Tmax_i``
+the rotor limits. Each rotor's normalized output is ``m_i = T_i / Tmax_i`` in [0, 1]. The
+normalized controls are ``u = (roll, pitch, yaw, thrust)`` with roll, pitch, yaw in [-1, 1] and
+thrust in [0, 1], and the mixer is linear, ``m = S u``, with the columns of ``S``:
+
+- thrust: ``S_t,i = A[i,0] F_max / Tmax_i`` with ``F_max = min_i Tmax_i / A[i,0]``, the
+  collective thrust (N) at which the first rotor saturates: ``u_t = 1 <-> f = F_max``, and
+  ``max_i S_t,i = 1``;
+- roll and pitch: ``A[:,1] / Tmax`` and ``A[:,2] / Tmax``, both divided by one common factor
+  ``k_rp`` (1/(N m)) chosen so that the largest ``|S|`` over these two columns is 1:
+  ``k_rp = max_i max(|A[i,1]|, |A[i,2]|) / Tmax_i``;
+- yaw: ``A[:,3] / Tmax`` divided by ``k_y = max_i |A[i,3]| / Tmax_i`` (largest ``|S_yaw|`` is 1).
+
+Hence, with nothing saturated, ``u = (k_rp Mx, k_rp My, k_y Mz, f / F_max)`` exactly, and
+``T_i = Tmax_i (S u)_i = (A [f, M])_i``: the mixer is the exact inverse of the normalization.
+A full roll or pitch command (``|u| = 1``) swings the most-loaded rotor over its whole range.
+
+The mixer (:class:`Mixer`) and what saturation gives up first (a written choice, DESIGN.md)
+-----------------------------------------------------------------------------------------
+Inputs are clipped to their ranges (a non-finite input raises ValueError). If ``m = S u`` lies
+in [0, 1] for every rotor it is used as is. Otherwise, in this order:
+
+(a) **yaw first**: if roll, pitch and thrust fit without yaw, yaw is scaled toward 0 (the
+    largest fraction that fits; thrust, roll and pitch are kept exactly). If they do not fit,
+    yaw is set aside and only gets what room is left after (b) and (c).
+(b) **collective shift**: roll and pitch don't fit on top of the thrust; the collective
+    ``u_t`` is shifted (up when a rotor goes below 0, down when one goes above 1) by the
+    smallest amount that makes them fit, within the headroom the other side leaves. The shift
+    is along the thrust column, so it changes ``f`` only, never the moments.
+(c) **roll and pitch scaled**: if no shift makes them fit (the spread of their rotor shares
+    exceeds the range), roll and pitch are scaled down together, keeping their direction, to
+    the largest fraction that fits, and the collective is shifted to make it fit. Then yaw
+    (set aside in (a)) is added back, scaled to whatever room is left, without further shift.
+(d) a final clip to [0, 1] (round-off only).
+
+So the priorities are: roll/pitch (direction always kept) > collective thrust > yaw. Unlike
+PX4's airmode, yaw never borrows thrust. The shift in (b) may leave ``u_t`` outside [0, 1]
+only as far as the rotors allow (e.g. a full roll at zero thrust lifts the collective).
+
+Thrust curve: the mixer outputs thrust fractions, ``T_i = Tmax_i m_i``; the ESC linearizes the
+motor (PX4 ``THR_MDL_FAC``): ``u_esc_i = vehicle.thrust_to_motor_command(T_i, i)``, reported by
+:meth:`Mixer.mix_full` and :meth:`Mixer.motor_commands` for telemetry.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import NamedTuple
+
+from companion.control.linalg3 import Vec3
+
+from .vehicle import VehicleModel
+
+Controls = tuple[float, float, float, float]
+
+
+@dataclass(frozen=True)
+class ActuatorScales:
+    """The normalization of the module docstring. ``mixer_rows[i] = (S_r, S_p, S_y, S_t)`` of
+    rotor ``i``; ``max_thrusts_N[i] = Tmax_i``."""
+
+    max_collective_thrust_N: float  # F_max (N): u_t = 1
+    roll_pitch_scale_per_Nm: float  # k_rp (1/(N m)): u_roll = k_rp Mx, u_pitch = k_rp My
+    yaw_scale_per_Nm: float  # k_y (1/(N m)): u_yaw = k_y Mz
+    mixer_rows: tuple[Controls, ...]
+    max_thrusts_N: tuple[float, ...]
+
+    def normalize(self, thrust_N: float, moment_Nm: Vec3) -> Controls:
+        """``(roll, pitch, yaw, thrust)`` for ``(f, M)``; linear, not clipped."""
+        k, ky = self.roll_pitch_scale_per_Nm, self.yaw_scale_per_Nm
+        return (k * moment_Nm[0], k * moment_Nm[1], ky * moment_Nm[2],
+                thrust_N / self.max_collective_thrust_N)
+
+    def denormalize(self, roll: float, pitch: float, yaw: float,
+                    thrust: float) -> tuple[float, Vec3]:
+        """``(f (N), M (N m))`` for normalized controls; inverse of :meth:`normalize`."""
+        k, ky = self.roll_pitch_scale_per_Nm, self.yaw_scale_per_Nm
+        return thrust * self.max_collective_thrust_N, (roll / k, pitch / k, yaw / ky)
+
+
+def actuator_scales(vehicle: VehicleModel) -> ActuatorScales:
+    """The normalization shared by the SITL mixer and the companion's allocation."""
+    a = [tuple(float(v) for v in row) for row in vehicle.allocation_matrix]
+    tops = tuple(float(r.max_thrust_N) for r in vehicle.rotors)
+    if not all(row[0] > 0.0 for row in a):
+        raise ValueError(f"{vehicle.name}: every rotor must carry a share of the collective "
+                         "thrust (allocation column 0 > 0) for the mixer's collective shift")
+    f_max = min(top / row[0] for row, top in zip(a, tops, strict=True))
+    k_rp = max(max(abs(row[1]), abs(row[2])) / top for row, top in zip(a, tops, strict=True))
+    k_y = max(abs(row[3]) / top for row, top in zip(a, tops, strict=True))
+    if not (k_rp > 0.0 and k_y > 0.0):
+        raise ValueError(f"{vehicle.name}: the rotors give no roll/pitch or yaw authority")
+    rows = tuple(
+        (row[1] / (top * k_rp), row[2] / (top * k_rp), row[3] / (top * k_y),
+         row[0] * f_max / top)
+        for row, top in zip(a, tops, strict=True)
+    )
+    return ActuatorScales(f_max, k_rp, k_y, rows, tops)
+
+
+@dataclass(frozen=True, slots=True)
+class MixerSaturation:
+    """What one :meth:`Mixer.mix` call gave up.
+
+    ``yaw_scale`` / ``roll_pitch_scale``: fraction of the (clipped) yaw / roll-pitch command
+    kept; ``thrust_shift``: change of the normalized collective (u_t units, + up);
+    ``inputs_clipped``: some input was outside its range; ``outputs_clipped``: the final clip
+    changed an output by more than round-off.
+    """
+
+    yaw_scale: float = 1.0
+    roll_pitch_scale: float = 1.0
+    thrust_shift: float = 0.0
+    inputs_clipped: bool = False
+    outputs_clipped: bool = False
+
+    @property
+    def yaw_reduced(self) -> bool:
+        return self.yaw_scale < 1.0
+
+    @property
+    def roll_pitch_reduced(self) -> bool:
+        return self.roll_pitch_scale < 1.0
+
+    @property
+    def collective_shifted(self) -> bool:
+        return self.thrust_shift != 0.0
+
+    @property
+    def saturated(self) -> bool:
+        """Any axis reduced or any output clipped (clipped inputs alone do not count)."""
+        return (self.yaw_reduced or self.roll_pitch_reduced or self.collective_shifted
+                or self.outputs_clipped)
+
+
+NO_SATURATION = MixerSaturation()
+
+
+class MixerOutput(NamedTuple):
+    """Everything one mix gives: rotor outputs ``m_i`` in [0, 1], thrusts ``T_i`` (N),
+    ESC commands ``u_esc_i`` in [0, 1] (thrust curve applied) and the saturation report."""
+
+    outputs: tuple[float, ...]
+    rotor_thrusts_N: tuple[float, ...]
+    motor_commands: tuple[float, ...]
+    saturation: MixerSaturation
+
+
+def _clip(x: float, lo: float, hi: float) -> float:
+    return lo if x < lo else hi if x > hi else x
+
+
+def _largest_fit(base: list[float], delta: list[float]) -> float:
+    """Largest ``s`` in [0, 1] with ``0 <= base_i + s delta_i <= 1`` for every rotor
+    (``base`` assumed in [0, 1])."""
+    s = 1.0
+    for b, d in zip(base, delta, strict=True):
+        if d > 0.0 and b + d > 1.0:
+            s = min(s, max(1.0 - b, 0.0) / d)
+        elif d < 0.0 and b + d < 0.0:
+            s = min(s, max(b, 0.0) / -d)
+    return s
+
+
+class Mixer:
+    """The SITL's multicopter mixer: normalized controls -> rotor thrusts (module docstring)."""
+
+    _EPS = 1e-12
+
+    def __init__(self, vehicle: VehicleModel, scales: ActuatorScales | None = None):
+        self.vehicle = vehicle
+        self.scales = scales or actuator_scales(vehicle)
+        rows = self.scales.mixer_rows
+        self._sr = tuple(r[0] for r in rows)
+        self._sp = tuple(r[1] for r in rows)
+        self._sy = tuple(r[2] for r in rows)
+        self._st = tuple(r[3] for r in rows)
+        self._tops = self.scales.max_thrusts_N
+
+    def mix(self, roll: float, pitch: float, yaw: float,
+            thrust: float) -> tuple[tuple[float, ...], MixerSaturation]:
+        """``(rotor thrusts (N), saturation)`` for normalized controls."""
+        outputs, sat = self.mix_normalized(roll, pitch, yaw, thrust)
+        return tuple(m * top for m, top in zip(outputs, self._tops, strict=True)), sat
+
+    def mix_full(self, roll: float, pitch: float, yaw: float, thrust: float) -> MixerOutput:
+        """:meth:`mix` plus the normalized outputs and the ESC (motor) commands."""
+        outputs, sat = self.mix_normalized(roll, pitch, yaw, thrust)
+        thrusts = tuple(m * top for m, top in zip(outputs, self._tops, strict=True))
+        return MixerOutput(outputs, thrusts, self.motor_commands(thrusts), sat)
+
+    def motor_commands(self, rotor_thrusts_N) -> tuple[float, ...]:
+        """ESC commands in [0, 1] for rotor thrusts (N): the thrust curve inverted."""
+        cmd = self.vehicle.thrust_to_motor_command
+        return tuple(cmd(t, i) for i, t in enumerate(rotor_thrusts_N))
+
+    def mix_normalized(self, roll: float, pitch: float, yaw: float,
+                       thrust: float) -> tuple[tuple[float, ...], MixerSaturation]:
+        """``(m_i in [0, 1], saturation)``: the algorithm of the module docstring."""
+        raw = (roll, pitch, yaw, thrust)
+        if not all(math.isfinite(v) for v in raw):
+            raise ValueError(f"mixer input is not finite: {raw!r}")
+        r, p, y = _clip(roll, -1.0, 1.0), _clip(pitch, -1.0, 1.0), _clip(yaw, -1.0, 1.0)
+        t = _clip(thrust, 0.0, 1.0)
+        inputs_clipped = (r, p, y, t) != raw
+        st = self._st
+        rp = [r * a + p * b for a, b in zip(self._sr, self._sp, strict=True)]
+        yw = [y * c for c in self._sy]
+        mid = [t * c + d for c, d in zip(st, rp, strict=True)]
+        out = [m + e for m, e in zip(mid, yw, strict=True)]
+        eps = self._EPS
+        if min(out) >= -eps and max(out) <= 1.0 + eps:  # fits (to round-off)
+            sat = MixerSaturation(inputs_clipped=True) if inputs_clipped else NO_SATURATION
+            return tuple(_clip(m, 0.0, 1.0) for m in out), sat
+        s_rp, shift = 1.0, 0.0
+        if min(mid) < -eps or max(mid) > 1.0 + eps:
+            # (b), (c): per-rotor roll/pitch share in units of the collective column
+            q = [d / c for d, c in zip(rp, st, strict=True)]
+            q_min = min(q)
+            for qi, c in zip(q, st, strict=True):
+                span = c * (qi - q_min)
+                if span * s_rp > 1.0:
+                    s_rp = 1.0 / span
+            if s_rp < 1.0:
+                rp = [s_rp * d for d in rp]
+            base = [t * c + d for c, d in zip(st, rp, strict=True)]
+            lo = max(-b / c for b, c in zip(base, st, strict=True))  # shift needed upward
+            hi = min((1.0 - b) / c for b, c in zip(base, st, strict=True))  # room to go down
+            shift = lo if lo > 0.0 else (hi if hi < 0.0 else 0.0)
+            mid = [b + shift * c for b, c in zip(base, st, strict=True)]
+            mid = [_clip(m, 0.0, 1.0) for m in mid]  # round-off only
+        else:
+            mid = [_clip(m, 0.0, 1.0) for m in mid]
+        # (a): yaw takes the room left
+        s_y = _largest_fit(mid, yw)
+        out = [m + s_y * e for m, e in zip(mid, yw, strict=True)]
+        clipped = [_clip(m, 0.0, 1.0) for m in out]
+        outputs_clipped = any(abs(a - b) > self._EPS for a, b in zip(out, clipped, strict=True))
+        sat = MixerSaturation(
+            yaw_scale=s_y if y != 0.0 else 1.0,
+            roll_pitch_scale=s_rp,
+            thrust_shift=shift,
+            inputs_clipped=inputs_clipped,
+            outputs_clipped=outputs_clipped,
+        )
+        return tuple(clipped), sat

@@ -1,0 +1,245 @@
+"""The SITL vehicle: physics, autopilot emulation, telemetry and links in one loop.
+
+The loop runs in ticks of ``1 / loop_rate_hz`` of simulated time. Each tick: publish what is
+due, (lockstep) wait for the companion's answer, apply incoming messages, run the autopilot,
+advance the physics.
+
+Clocks:
+- ``lockstep``: after each publication of the lockstep message (ATTITUDE_QUATERNION by default)
+  the physics waits for the next setpoint, up to ``lockstep_timeout_s`` of wall time, then
+  holds the last command. A closed-loop flight so runs as fast as both processes allow and is
+  the same for a given seed. With no setpoint stream alive it is paced like ``realtime``, so
+  ground stations and the connection phase behave normally.
+- ``realtime``: paced by the wall clock, ``speed`` times faster.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from dataclasses import dataclass
+
+from pymavlink.dialects.v20 import common as mav
+
+from companion.control import so3
+
+from .autopilot import Autopilot
+from .ground import GroundedPhysics
+from .links import LinkSet
+from .mavlink_handler import MavlinkHandler
+from .modes import FlightMode, Profile, custom_mode
+from .physics import RigidBodyState
+from .telemetry import Battery, Schedule, state_messages, time_boot_ms
+
+log = logging.getLogger(__name__)
+
+VERSIONS = {Profile.PX4: (1, 13, 3), Profile.ARDUPILOT: (4, 5, 7)}
+_STATE_IDS = frozenset((mav.MAVLINK_MSG_ID_ATTITUDE, mav.MAVLINK_MSG_ID_ATTITUDE_QUATERNION,
+                        mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED, mav.MAVLINK_MSG_ID_ODOMETRY,
+                        mav.MAVLINK_MSG_ID_HIGHRES_IMU, mav.MAVLINK_MSG_ID_ATTITUDE_TARGET))
+
+
+@dataclass
+class SitlConfig:
+    profile: Profile = Profile.PX4
+    clock: str = "realtime"  # or "lockstep"
+    speed: float = 1.0
+    loop_rate_hz: float = 500.0
+    physics_rate_hz: float = 1000.0
+    lockstep_timeout_s: float = 0.1
+    lockstep_message: int = mav.MAVLINK_MSG_ID_ATTITUDE_QUATERNION
+    sensor_model: object | None = None  # realism.SensorModel
+    wind: object | None = None  # callable t -> wind NED
+    motor_lag: bool = True
+
+
+class SitlVehicle:
+    def __init__(self, vehicle, links: LinkSet, config: SitlConfig, true_vehicle=None):
+        self.vehicle = vehicle
+        self.config = config
+        self.links = links
+        self.tick_s = 1.0 / config.loop_rate_hz
+        body = true_vehicle or vehicle  # the physics may differ from the file on purpose
+        self.physics = GroundedPhysics(
+            body, physics_rate_hz=config.physics_rate_hz, motor_lag=config.motor_lag,
+            wind_ned_m_s=config.wind or (0.0, 0.0, 0.0),
+            initial_state=RigidBodyState(pos_ned_m=(0.0, 0.0, 0.0)))
+        self.autopilot = Autopilot(config.profile, vehicle, self.physics,
+                                   VERSIONS[config.profile])
+        from pymavlink.dialects.v20.common import MAVLink
+
+        self.enc = MAVLink(None, srcSystem=1, srcComponent=1)
+        self.handler = MavlinkHandler(self.autopilot, self.enc)
+        self.handler.on_set_interval = self._set_interval
+        self.handler.on_request_message = self._request_message
+        self.schedules = {id(link): Schedule(self.tick_s) for link in links.links}
+        self.battery = Battery()
+        self.tick = 0
+        self.stopped = False
+        self.messages_in = 0
+        self.lockstep_timeouts = 0
+        self.handler_errors = 0
+        self._published_state = None
+
+    @property
+    def t_s(self) -> float:
+        return self.tick * self.tick_s
+
+    # --- telemetry --------------------------------------------------------------------------
+
+    def _set_interval(self, link, msg_id: int, interval_us: float) -> bool:
+        return self.schedules[id(link)].set_interval(msg_id, interval_us, self.tick)
+
+    def _request_message(self, msg_id: int):
+        return self.build(msg_id)
+
+    def build(self, msg_id: int):
+        t, ap, p = self.t_s, self.autopilot, self.physics
+        if msg_id == mav.MAVLINK_MSG_ID_HEARTBEAT:
+            return self.heartbeat()
+        if msg_id == mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
+            return self.handler.autopilot_version()
+        if msg_id == mav.MAVLINK_MSG_ID_SYS_STATUS:
+            sensors = 0x3F
+            return self.enc.sys_status_encode(sensors, sensors, sensors, 200,
+                                              int(self.battery.voltage_V * 1000),
+                                              int(self.battery.current_A * 100),
+                                              int(self.battery.remaining * 100), 0, 0, 0, 0, 0, 0)
+        if msg_id == mav.MAVLINK_MSG_ID_EXTENDED_SYS_STATE:
+            return self.enc.extended_sys_state_encode(mav.MAV_VTOL_STATE_MC, self.landed_state())
+        if msg_id == mav.MAVLINK_MSG_ID_BATTERY_STATUS:
+            b = self.battery
+            cell_mv = int(b.voltage_V / b.cells * 1000)
+            return self.enc.battery_status_encode(
+                0, mav.MAV_BATTERY_FUNCTION_ALL, mav.MAV_BATTERY_TYPE_LIPO, 2500,
+                [cell_mv] * b.cells + [65535] * (10 - b.cells), int(b.current_A * 100),
+                int(b.used_mAh), -1, int(b.remaining * 100))
+        if msg_id == mav.MAVLINK_MSG_ID_HOME_POSITION:
+            return self.enc.home_position_encode(473977418, 85455939, 488000, 0.0, 0.0,
+                                                 p.ground_z_ned_m, [1.0, 0.0, 0.0, 0.0],
+                                                 0.0, 0.0, 0.0, int(t * 1e6))
+        state = self._published_state or self._measure()
+        return state_messages(self.enc, msg_id, t, state,
+                              (p.specific_force_frd_m_s2(), state.omega_frd_rad_s),
+                              ap.last_attitude_target)
+
+    def _measure(self):
+        state = self.physics.vehicle_state()
+        model = self.config.sensor_model
+        return model.measure(state) if model is not None else state
+
+    def heartbeat(self):
+        ap = self.autopilot
+        base = mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mav.MAV_MODE_FLAG_STABILIZE_ENABLED
+        if ap.mode is not FlightMode.POSCTL:
+            base |= mav.MAV_MODE_FLAG_GUIDED_ENABLED | mav.MAV_MODE_FLAG_AUTO_ENABLED
+        if ap.armed:
+            base |= mav.MAV_MODE_FLAG_SAFETY_ARMED
+        status = mav.MAV_STATE_ACTIVE if ap.armed else mav.MAV_STATE_STANDBY
+        if self.physics.crashed or ap.failsafe_reason:
+            status = mav.MAV_STATE_CRITICAL
+        mav_type = mav.MAV_TYPE_QUADROTOR if self.vehicle.rotor_count == 4 else \
+            mav.MAV_TYPE_HEXAROTOR
+        autopilot = mav.MAV_AUTOPILOT_PX4 if ap.profile is Profile.PX4 else \
+            mav.MAV_AUTOPILOT_ARDUPILOTMEGA
+        return self.enc.heartbeat_encode(mav_type, autopilot, base,
+                                         custom_mode(ap.profile, ap.mode), status)
+
+    def landed_state(self) -> int:
+        ap, p = self.autopilot, self.physics
+        if p.on_ground:
+            return mav.MAV_LANDED_STATE_ON_GROUND
+        if ap.mode is FlightMode.TAKEOFF:
+            return mav.MAV_LANDED_STATE_TAKEOFF
+        if ap.mode is FlightMode.LAND:
+            return mav.MAV_LANDED_STATE_LANDING
+        return mav.MAV_LANDED_STATE_IN_AIR
+
+    def _publish(self) -> bool:
+        """Send what is due on every link; True if the lockstep message went out."""
+        lockstep_sent = False
+        self._published_state = None
+        for link in self.links.links:
+            for msg_id in self.schedules[id(link)].due(self.tick):
+                if msg_id in _STATE_IDS and self._published_state is None:
+                    self._published_state = self._measure()
+                msg = self.build(msg_id)
+                if msg is not None:
+                    link.send(msg)
+                    lockstep_sent |= msg_id == self.config.lockstep_message
+        for severity, text in self.autopilot.events:
+            log.info("%s", text)
+            for link in self.links.links:
+                link.send(self.enc.statustext_encode(severity, text[:50].encode()))
+        self.autopilot.events.clear()
+        return lockstep_sent
+
+    # --- the loop ---------------------------------------------------------------------------
+
+    def _receive(self) -> bool:
+        """Apply every waiting message; True if a setpoint was among them."""
+        got_setpoint = False
+        for link, msg in self.links.receive():
+            self.messages_in += 1
+            try:
+                replies = self.handler.handle(link, msg, self.t_s)
+            except (ValueError, TypeError, AttributeError, IndexError, OverflowError) as exc:
+                # a message the handler cannot digest must never stop the vehicle
+                self.handler_errors += 1
+                log.warning("message %s refused: %s", msg.get_type(), exc)
+                continue
+            got_setpoint |= self.handler.is_setpoint(msg)
+            for reply in replies:
+                link.send(reply)
+        return got_setpoint
+
+    def step(self) -> None:
+        """One tick of simulated time (publication, lockstep wait, messages, control, physics)."""
+        lockstep_sent = self._publish()
+        got = self._receive()
+        if (self.config.clock == "lockstep" and lockstep_sent and not got
+                and self.autopilot.streaming(self.t_s)):
+            deadline = time.perf_counter() + self.config.lockstep_timeout_s
+            while not got:
+                remaining = deadline - time.perf_counter()
+                if remaining <= 0.0:
+                    self.lockstep_timeouts += 1
+                    break
+                if self.links.wait(remaining):
+                    got = self._receive()
+        dt = self.tick_s
+        self.autopilot.update(self.t_s, dt)
+        self.physics.advance(dt)
+        self.battery.update(dt, self.physics.rotor_wrench()[0])
+        self.tick += 1
+
+    def run(self, duration_s: float = math.inf) -> None:
+        """Run until ``stop()`` or for ``duration_s`` of simulated time."""
+        cfg = self.config
+        wall0, tick0 = time.perf_counter(), self.tick
+        end_tick = math.inf if math.isinf(duration_s) else self.tick + round(
+            duration_s / self.tick_s)
+        while not self.stopped and self.tick < end_tick:
+            paced = cfg.clock == "realtime" or not self.autopilot.streaming(self.t_s)
+            if paced:
+                target = wall0 + (self.tick - tick0) * self.tick_s / cfg.speed
+                delay = target - time.perf_counter()
+                if delay < -0.5:  # fell far behind (after a lockstep phase): re-anchor
+                    wall0, tick0 = time.perf_counter(), self.tick
+                while delay > 0.0:  # apply messages as they come while waiting
+                    if self.links.wait(delay):
+                        self._receive()
+                    delay = target - time.perf_counter()
+            else:
+                wall0, tick0 = time.perf_counter(), self.tick
+            self.step()
+
+    def stop(self) -> None:
+        self.stopped = True
+
+    def attitude_euler_deg(self) -> tuple[float, float, float]:
+        return tuple(math.degrees(a) for a in so3.rotation_to_euler(self.physics.R_body_to_ned))
+
+
+__all__ = ["SitlConfig", "SitlVehicle", "VERSIONS", "time_boot_ms"]

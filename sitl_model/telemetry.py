@@ -1,0 +1,149 @@
+"""Telemetry of the SITL vehicle: message builders and per-link publication schedules.
+
+Every message is stamped with the vehicle's own clock (time_boot_ms / time_usec from the
+simulated time). Default rates follow PX4's onboard link; MAV_CMD_SET_MESSAGE_INTERVAL
+changes them per link (interval -1 stops a message, 0 restores its default), and
+MAV_CMD_REQUEST_MESSAGE sends one at once.
+"""
+
+from __future__ import annotations
+
+import math
+
+from pymavlink.dialects.v20 import common as mav
+
+from companion.control import so3
+
+DEFAULT_RATES_HZ = {
+    mav.MAVLINK_MSG_ID_HEARTBEAT: 1.0,
+    mav.MAVLINK_MSG_ID_SYS_STATUS: 1.0,
+    mav.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 1.0,
+    mav.MAVLINK_MSG_ID_BATTERY_STATUS: 1.0,
+    mav.MAVLINK_MSG_ID_ATTITUDE: 50.0,
+    mav.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: 50.0,
+    mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 30.0,
+    mav.MAVLINK_MSG_ID_ODOMETRY: 30.0,
+    mav.MAVLINK_MSG_ID_HIGHRES_IMU: 50.0,
+    mav.MAVLINK_MSG_ID_ATTITUDE_TARGET: 10.0,
+    mav.MAVLINK_MSG_ID_HOME_POSITION: 0.5,
+}
+STREAMABLE = frozenset(DEFAULT_RATES_HZ)
+
+
+class Schedule:
+    """When each message is due on one link, in ticks of the vehicle loop."""
+
+    def __init__(self, tick_s: float):
+        self.tick_s = tick_s
+        self.period_ticks: dict[int, int] = {}
+        self.next_tick: dict[int, int] = {}
+        for msg_id, rate in DEFAULT_RATES_HZ.items():
+            self.set_rate(msg_id, rate, 0)
+
+    def set_rate(self, msg_id: int, rate_hz: float, now_tick: int) -> None:
+        if rate_hz <= 0.0:
+            self.period_ticks.pop(msg_id, None)
+            self.next_tick.pop(msg_id, None)
+            return
+        period = max(1, round(1.0 / (rate_hz * self.tick_s)))
+        self.period_ticks[msg_id] = period
+        self.next_tick[msg_id] = now_tick
+
+    def set_interval(self, msg_id: int, interval_us: float, now_tick: int) -> bool:
+        """MAV_CMD_SET_MESSAGE_INTERVAL semantics; False if the message is not streamable."""
+        if msg_id not in STREAMABLE:
+            return False
+        if interval_us < 0:
+            self.set_rate(msg_id, 0.0, now_tick)
+        elif interval_us == 0:
+            self.set_rate(msg_id, DEFAULT_RATES_HZ[msg_id], now_tick)
+        else:
+            self.set_rate(msg_id, 1e6 / interval_us, now_tick)
+        return True
+
+    def interval_us(self, msg_id: int) -> int:
+        period = self.period_ticks.get(msg_id)
+        return -1 if period is None else int(round(period * self.tick_s * 1e6))
+
+    def due(self, tick: int) -> list[int]:
+        out = []
+        for msg_id, nxt in self.next_tick.items():
+            if tick >= nxt:
+                out.append(msg_id)
+                self.next_tick[msg_id] = tick + self.period_ticks[msg_id]
+        return out
+
+
+def time_boot_ms(t_s: float) -> int:
+    return int(t_s * 1000.0) & 0xFFFFFFFF
+
+
+def state_messages(enc, msg_id: int, t_s: float, state, imu, attitude_target):
+    """The message ``msg_id`` for vehicle ``state`` (a VehicleState) at time ``t_s``.
+
+    ``imu``: (specific force FRD m/s^2, gyro rad/s); ``attitude_target``: (q, rates, thrust).
+    Returns None for ids this module does not build.
+    """
+    r = state.R_body_to_ned
+    if msg_id == mav.MAVLINK_MSG_ID_ATTITUDE_QUATERNION:
+        q = so3.rotation_to_quaternion(r)
+        w = state.omega_frd_rad_s
+        return enc.attitude_quaternion_encode(time_boot_ms(t_s), q[0], q[1], q[2], q[3],
+                                              w[0], w[1], w[2])
+    if msg_id == mav.MAVLINK_MSG_ID_ATTITUDE:
+        roll, pitch, yaw = so3.rotation_to_euler(r)
+        w = state.omega_frd_rad_s
+        return enc.attitude_encode(time_boot_ms(t_s), roll, pitch, yaw, w[0], w[1], w[2])
+    if msg_id == mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED:
+        x, v = state.pos_ned_m, state.vel_ned_m_s
+        return enc.local_position_ned_encode(time_boot_ms(t_s), x[0], x[1], x[2],
+                                             v[0], v[1], v[2])
+    if msg_id == mav.MAVLINK_MSG_ID_ODOMETRY:
+        x = state.pos_ned_m
+        q = so3.rotation_to_quaternion(r)
+        v_body = _ned_to_body(r, state.vel_ned_m_s)  # ODOMETRY velocity in child frame FRD
+        w = state.omega_frd_rad_s
+        nan21 = [math.nan] * 21
+        return enc.odometry_encode(
+            int(t_s * 1e6), mav.MAV_FRAME_LOCAL_NED, mav.MAV_FRAME_BODY_FRD,
+            x[0], x[1], x[2], list(q), v_body[0], v_body[1], v_body[2], w[0], w[1], w[2],
+            nan21, nan21, 0, mav.MAV_ESTIMATOR_TYPE_VIO, 100)
+    if msg_id == mav.MAVLINK_MSG_ID_HIGHRES_IMU:
+        (ax, ay, az), (gx, gy, gz) = imu
+        return enc.highres_imu_encode(int(t_s * 1e6), ax, ay, az, gx, gy, gz,
+                                      0.2, 0.0, 0.4, 1013.25, 0.0, -state.pos_ned_m[2], 20.0,
+                                      0b1_1111_1111_1111)
+    if msg_id == mav.MAVLINK_MSG_ID_ATTITUDE_TARGET:
+        q, rates, thrust = attitude_target
+        return enc.attitude_target_encode(time_boot_ms(t_s), 0, list(q), rates[0], rates[1],
+                                          rates[2], thrust)
+    return None
+
+
+def _ned_to_body(r, v):
+    return (r[0] * v[0] + r[3] * v[1] + r[6] * v[2],
+            r[1] * v[0] + r[4] * v[1] + r[7] * v[2],
+            r[2] * v[0] + r[5] * v[1] + r[8] * v[2])
+
+
+class Battery:
+    """A simple discharge model: a 4S pack, current from the electrical power of thrust."""
+
+    def __init__(self, capacity_mAh: float = 5000.0, cells: int = 4):  # noqa: N803
+        self.capacity_mAh = capacity_mAh
+        self.cells = cells
+        self.used_mAh = 0.0
+        self.current_A = 0.0
+
+    def update(self, dt_s: float, total_thrust_N: float) -> None:
+        # hover draws about 10 A per kg of thrust-equivalent at 4S: a rough, smooth model
+        self.current_A = 0.5 + 1.0 * max(total_thrust_N, 0.0)
+        self.used_mAh += self.current_A * dt_s / 3.6
+
+    @property
+    def remaining(self) -> float:
+        return max(0.0, 1.0 - self.used_mAh / self.capacity_mAh)
+
+    @property
+    def voltage_V(self) -> float:  # noqa: N802
+        return self.cells * (3.5 + 0.7 * self.remaining) - 0.01 * self.current_A
