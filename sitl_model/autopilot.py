@@ -73,6 +73,7 @@ class Autopilot:
         self.events: list[tuple[int, str]] = []  # (severity, text) for STATUSTEXT
         self.actuator_warned = False
         self.failsafe_reason: str | None = None
+        self.crash_reported = False
         self.last_attitude_target = ((1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0), 0.0)
 
     # --- events --------------------------------------------------------------------------
@@ -180,9 +181,10 @@ class Autopilot:
     def update(self, t: float, dt: float) -> None:
         """Supervise (failsafes, landing, crash) and command the motors for the next dt."""
         p = self.physics
-        if p.crashed and self.armed:
+        if p.crashed and not self.crash_reported:
+            self.crash_reported = True
             self.armed = False
-            self.say(f"Crash detected: {p.crash_report}; disarmed", 2)
+            self.say(f"Crash detected: {p.crash_report}", 2)
         self._supervise(t)
         if not self.armed:
             p.set_rotor_commands((0.0,) * self.vehicle.rotor_count)

@@ -17,7 +17,8 @@ def build_parser() -> argparse.ArgumentParser:
         prog="sitl-vehicle",
         description="A simulated multirotor that speaks MAVLink 2 like a PX4 or ArduPilot "
                     "autopilot: it starts on the ground, disarmed, in Hold (PX4) or LOITER "
-                    "(ArduPilot), and needs no RC.")
+                    "(ArduPilot), and needs no RC. 'sitl-vehicle bench [--json]' runs the "
+                    "benchmarks instead.")
     parser.add_argument("--vehicle", default="f450",
                         help="built-in vehicle name or vehicle YAML file (default f450)")
     parser.add_argument("--autopilot", choices=("px4", "ardupilot"), default="px4",
@@ -43,6 +44,8 @@ def build_parser() -> argparse.ArgumentParser:
                         help="mean wind in NED m/s and optional gust strength m/s")
     parser.add_argument("--sensor-noise", default=None, metavar="POS,VEL,ATT,GYRO",
                         help="published-state noise: m, m/s, rad, rad/s (1 sigma)")
+    parser.add_argument("--latency-ms", type=float, default=0.0,
+                        help="transport latency of everything the vehicle sends (vehicle time)")
     parser.add_argument("--mass-scale", type=float, default=1.0,
                         help="true mass / vehicle-file mass (model mismatch)")
     parser.add_argument("--inertia-scale", type=float, default=1.0,
@@ -59,6 +62,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if argv[:1] == ["bench"]:
+        from .bench import main as bench_main
+
+        return bench_main(argv[1:])
     args = build_parser().parse_args(argv)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="sitl-vehicle: %(message)s")
@@ -94,6 +102,8 @@ def _build(args):
     from sitl_model.sitl import SitlConfig, SitlVehicle
     from sitl_model.vehicle import load_vehicle
 
+    if not 0.0 <= args.latency_ms <= 1000.0:
+        raise ValueError(f"--latency-ms must be in [0, 1000], got {args.latency_ms}")
     for name, value in (("--speed", args.speed), ("--loop-rate", args.loop_rate),
                         ("--physics-rate", args.physics_rate),
                         ("--mass-scale", args.mass_scale),
@@ -104,20 +114,19 @@ def _build(args):
     rng = np.random.default_rng(args.seed)
     wind = None
     if args.wind:
-        w = realism.parse_wind(args.wind)
-        wind = realism.WindModel(rng, **w) if isinstance(w, dict) else realism.WindModel(rng, *w)
+        wind = realism.WindModel(rng, **realism.parse_wind(args.wind))
     sensor = None
-    if args.sensor_noise:
-        n = realism.parse_sensor_noise(args.sensor_noise)
-        sensor = realism.SensorModel(rng, **n) if isinstance(n, dict) else \
-            realism.SensorModel(rng, *n)
+    if args.sensor_noise:  # its own stream, so realtime message timing cannot mix the draws
+        sensor = realism.SensorModel(np.random.default_rng([args.seed, 1]),
+                                     **realism.parse_sensor_noise(args.sensor_noise))
     true_vehicle = None
     if args.mass_scale != 1.0 or args.inertia_scale != 1.0:
         true_vehicle = realism.perturbed_vehicle(vehicle, args.mass_scale, args.inertia_scale)
     config = SitlConfig(profile=Profile(args.autopilot), clock=args.clock, speed=args.speed,
                         loop_rate_hz=args.loop_rate, physics_rate_hz=args.physics_rate,
                         lockstep_timeout_s=args.lockstep_timeout_ms / 1000.0,
-                        sensor_model=sensor, wind=wind, motor_lag=not args.no_motor_lag)
+                        sensor_model=sensor, wind=wind, motor_lag=not args.no_motor_lag,
+                        latency_s=args.latency_ms / 1000.0)
     links = LinkSet(args.listen or DEFAULT_LINKS, args.baud)
     sim = SitlVehicle(vehicle, links, config, true_vehicle)
     if args.params:

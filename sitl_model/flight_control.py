@@ -19,7 +19,11 @@ Attitude and rates (:class:`AttitudeRateController`)
 
 Position (:class:`PositionController`)
     position P (1/s) -> velocity setpoint (+ feed-forward; limits: horizontal norm, up, down)
-    -> velocity PID -> acceleration setpoint -> thrust direction from the horizontal
+    -> velocity PID (P 1/s, I 1/s^2, D dimensionless) -> acceleration setpoint (+ the slope
+    of the velocity feed-forward, which is slewed at acceleration limits so that a velocity
+    step, e.g. the start of a landing, does not wind up the integral; there is no trajectory
+    generator: a position step is flown by the P loop within the speed limits)
+    -> thrust direction from the horizontal
     acceleration against gravity (tilt-limited) and collective thrust that keeps the vertical
     acceleration -> attitude setpoint with the yaw setpoint, normalized thrust
     ``u = m (g - a_z) / (z_B . e3) / F_max``.
@@ -56,6 +60,14 @@ def _lowpass_alpha(dt: float, cutoff_hz: float) -> float:
     if cutoff_hz <= 0.0:
         return 1.0
     return 1.0 - math.exp(-2.0 * math.pi * cutoff_hz * dt)
+
+
+def _sqrt_p(d: float, k: float, a: float) -> float:
+    """Speed (>= 0) toward a target ``d >= 0`` away: ``k d``, or ``sqrt(2 a d - (a/k)^2)``
+    beyond ``d = a / k^2`` (continuous in value and slope; braking asks at most ``a``)."""
+    if d <= a / (k * k):
+        return k * d
+    return math.sqrt(2.0 * a * d - (a / k) ** 2)
 
 
 def _check_dt(dt: float) -> float:
@@ -246,21 +258,26 @@ def land(xy_ned_m: tuple[float, float], yaw_rad: float = 0.0,
 
 class PositionController:
     """PX4-like position -> velocity -> acceleration -> (attitude, thrust) (module docstring).
-    Gains are per axis ``(north, east, down)``."""
+    Gains are per axis ``(north, east, down)``; accelerations in m/s^2, speeds in m/s."""
 
     def __init__(
         self,
         vehicle: VehicleModel,
         scales: ActuatorScales | None = None,
         *,
-        pos_p: Vec3 = (1.0, 1.0, 1.5),
-        vel_p: Vec3 = (3.0, 3.0, 5.0),
-        vel_i: Vec3 = (0.4, 0.4, 1.0),
+        pos_p: Vec3 = (2.0, 2.0, 3.0),
+        vel_p: Vec3 = (4.0, 4.0, 5.0),
+        vel_i: Vec3 = (1.0, 1.0, 4.0),
         vel_d: Vec3 = (0.0, 0.0, 0.0),
         max_tilt_rad: float = 35.0 * _DEG,
         max_speed_xy_m_s: float = 5.0,
         max_speed_up_m_s: float = 3.0,
         max_speed_down_m_s: float = 1.5,
+        slew_velocity: bool = True,
+        max_acc_xy: float = 3.0,
+        max_acc_up: float = 4.0,
+        max_acc_down: float = 3.0,
+        brake_fraction: float = 0.5,
         thrust_min: float = 0.05,
         thrust_max: float = 0.95,
         integrator_limit_m_s2: Vec3 = (3.0, 3.0, 5.0),
@@ -274,6 +291,10 @@ class PositionController:
         self.max_speed_xy_m_s = float(max_speed_xy_m_s)
         self.max_speed_up_m_s = float(max_speed_up_m_s)
         self.max_speed_down_m_s = float(max_speed_down_m_s)
+        self.slew_velocity = bool(slew_velocity)
+        self.max_acc_xy, self.max_acc_up = float(max_acc_xy), float(max_acc_up)
+        self.max_acc_down = float(max_acc_down)
+        self.brake_fraction = float(brake_fraction)
         self.thrust_min, self.thrust_max = float(thrust_min), float(thrust_max)
         self.integrator_limit_m_s2 = tuple(integrator_limit_m_s2)
         self.d_cutoff_hz = float(d_cutoff_hz)
@@ -283,22 +304,18 @@ class PositionController:
         self.reset()
 
     def reset(self) -> None:
-        """Forget the velocity integral and the derivative filter."""
+        """Forget the velocity setpoint (it restarts from the vehicle's velocity), the
+        velocity integral and the derivative filter."""
         self._integral = [0.0, 0.0, 0.0]
         self._prev_vel: Vec3 | None = None
         self._acc_filt = [0.0, 0.0, 0.0]
-        self.velocity_setpoint_m_s: Vec3 = ZERO3
+        self._v_sp: list[float] | None = None
+        self.velocity_demand_m_s: Vec3 = ZERO3  # position loop + feed-forward, limited
+        self.velocity_setpoint_m_s: Vec3 = ZERO3  # the demand slewed: what is tracked
         self.acceleration_setpoint_m_s2: Vec3 = ZERO3
 
-    def velocity_setpoint(self, state: VehicleState, sp: PositionSetpoint) -> Vec3:
-        """Position P plus feed-forward, limited (horizontal norm, up, down)."""
-        ff = sp.vel_ned_m_s
-        vel = [float(ff[0]), float(ff[1]), float(ff[2])]
-        if sp.pos_ned_m is not None:
-            for i in range(3):
-                target = sp.pos_ned_m[i]
-                if target is not None:
-                    vel[i] += self.pos_p[i] * (target - state.pos_ned_m[i])
+    def _limit_speed(self, vel: list[float], sp: PositionSetpoint) -> list[float]:
+        """Horizontal norm, up and down limits, in place."""
         h = math.hypot(vel[0], vel[1])
         if h > self.max_speed_xy_m_s:
             k = self.max_speed_xy_m_s / h
@@ -307,25 +324,69 @@ class PositionController:
         up = self.max_speed_up_m_s if sp.max_up_m_s is None else sp.max_up_m_s
         down = self.max_speed_down_m_s if sp.max_down_m_s is None else sp.max_down_m_s
         vel[2] = _clip(vel[2], -up, down)
-        return (vel[0], vel[1], vel[2])
+        return vel
+
+    def _position_p(self, x: Vec3, targets, vel: list[float]) -> None:
+        """Add the position loop's velocity to ``vel`` (in place): ``K d`` for small errors
+        ``d``, ``sqrt(2 a d - (a/K)^2)`` beyond ``d = a / K^2`` (same value and slope there),
+        so that braking to the target never asks more than the acceleration limit ``a``
+        (horizontal: on the error's norm, direction kept; vertical: the limit that brakes)."""
+        ex = 0.0 if targets[0] is None else targets[0] - x[0]
+        ey = 0.0 if targets[1] is None else targets[1] - x[1]
+        d = math.hypot(ex, ey)
+        if d > 0.0:
+            kx, ky = self.pos_p[0], self.pos_p[1]
+            k = _sqrt_p(d, math.sqrt(kx * ky), self.brake_fraction * self.max_acc_xy) / d
+            vel[0] += k * ex * math.sqrt(kx / ky)
+            vel[1] += k * ey * math.sqrt(ky / kx)
+        if targets[2] is not None:
+            ez = targets[2] - x[2]
+            brake = self.max_acc_down if ez < 0.0 else self.max_acc_up
+            vel[2] += math.copysign(_sqrt_p(abs(ez), self.pos_p[2], self.brake_fraction * brake),
+                                    ez)
+
+    def _slew(self, dt: float, vel: list[float]) -> list[float]:
+        """Move the velocity setpoint toward ``vel`` at the acceleration limits (horizontal
+        norm, up, down); returns that slope (m/s^2), the acceleration feed-forward."""
+        v = self._v_sp
+        if v is None or not self.slew_velocity:
+            self._v_sp = list(vel)
+            return [0.0, 0.0, 0.0]
+        dv = [vel[0] - v[0], vel[1] - v[1], vel[2] - v[2]]
+        h, h_max = math.hypot(dv[0], dv[1]), self.max_acc_xy * dt
+        if h > h_max:
+            dv[0] *= h_max / h
+            dv[1] *= h_max / h
+        dv[2] = _clip(dv[2], -self.max_acc_up * dt, self.max_acc_down * dt)
+        for i in range(3):
+            v[i] += dv[i]
+        return [c / dt for c in dv]
 
     def update(self, dt: float, state: VehicleState, setpoint: PositionSetpoint
                ) -> tuple[Quat, float]:
         """``(q_sp [w, x, y, z], normalized thrust)`` for one control step."""
         dt = _check_dt(dt)
-        vel_sp = self.velocity_setpoint(state, setpoint)
-        if not (all(math.isfinite(c) for c in vel_sp) and math.isfinite(setpoint.yaw_rad)):
+        targets = setpoint.pos_ned_m or (None, None, None)
+        if not (all(c is None or math.isfinite(c) for c in targets)
+                and all(math.isfinite(c) for c in setpoint.vel_ned_m_s)
+                and math.isfinite(setpoint.yaw_rad)):
             raise ValueError(f"position setpoint is not finite: {setpoint!r}")
-        v = state.vel_ned_m_s
+        x, v = state.pos_ned_m, state.vel_ned_m_s
+        vel_sp = [float(c) for c in setpoint.vel_ned_m_s]
+        self._position_p(x, targets, vel_sp)
+        if self._v_sp is None:
+            self._v_sp = list(v)  # start from the vehicle's velocity
+        self.velocity_demand_m_s = tuple(self._limit_speed(vel_sp, setpoint))
+        acc = self._slew(dt, vel_sp)
+        vel_sp = list(self._v_sp)
         prev = self._prev_vel if self._prev_vel is not None else v
         self._prev_vel = v
         a = _lowpass_alpha(dt, self.d_cutoff_hz)
         err = la.sub(vel_sp, v)
-        acc = [0.0, 0.0, 0.0]
         for i in range(3):
             self._acc_filt[i] += a * ((v[i] - prev[i]) / dt - self._acc_filt[i])
-            acc[i] = (self.vel_p[i] * err[i] + self._integral[i]
-                      - self.vel_d[i] * self._acc_filt[i])
+            acc[i] += (self.vel_p[i] * err[i] + self._integral[i]
+                       - self.vel_d[i] * self._acc_filt[i])
         z_b, tilt_limited = self._thrust_axis(acc[0], acc[1])
         # collective keeping the vertical acceleration: f z_B.e3 = m (g - a_z)
         u = self._u_per_m_s2 * (GRAVITY_M_S2 - acc[2]) / z_b[2]
@@ -337,7 +398,7 @@ class PositionController:
         if not (tilt_limited and err[0] * acc[0] + err[1] * acc[1] > 0.0):
             self._integrate(0, err[0], dt)
             self._integrate(1, err[1], dt)
-        self.velocity_setpoint_m_s = vel_sp
+        self.velocity_setpoint_m_s = (vel_sp[0], vel_sp[1], vel_sp[2])
         self.acceleration_setpoint_m_s2 = (acc[0], acc[1], acc[2])
         r_sp = self._attitude(z_b, setpoint.yaw_rad)
         return so3.rotation_to_quaternion(r_sp), u_c

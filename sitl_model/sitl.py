@@ -30,6 +30,7 @@ from .links import LinkSet
 from .mavlink_handler import MavlinkHandler
 from .modes import FlightMode, Profile, custom_mode
 from .physics import RigidBodyState
+from .realism import LatencyLine
 from .telemetry import Battery, Schedule, state_messages, time_boot_ms
 
 log = logging.getLogger(__name__)
@@ -50,6 +51,7 @@ class SitlConfig:
     lockstep_timeout_s: float = 0.1
     lockstep_message: int = mav.MAVLINK_MSG_ID_ATTITUDE_QUATERNION
     sensor_model: object | None = None  # realism.SensorModel
+    latency_s: float = 0.0  # transport latency of everything the vehicle sends
     wind: object | None = None  # callable t -> wind NED
     motor_lag: bool = True
 
@@ -81,6 +83,8 @@ class SitlVehicle:
         self.lockstep_timeouts = 0
         self.handler_errors = 0
         self._published_state = None
+        self._text_id = 0
+        self._delayed = LatencyLine(config.latency_s) if config.latency_s > 0 else None
 
     @property
     def t_s(self) -> float:
@@ -160,20 +164,45 @@ class SitlVehicle:
         """Send what is due on every link; True if the lockstep message went out."""
         lockstep_sent = False
         self._published_state = None
+        lockstep_id = self.config.lockstep_message
         for link in self.links.links:
-            for msg_id in self.schedules[id(link)].due(self.tick):
+            due = self.schedules[id(link)].due(self.tick)
+            if lockstep_id in due:  # the lockstep message last: the state it answers is complete
+                due.remove(lockstep_id)
+                due.append(lockstep_id)
+            for msg_id in due:
                 if msg_id in _STATE_IDS and self._published_state is None:
                     self._published_state = self._measure()
                 msg = self.build(msg_id)
                 if msg is not None:
-                    link.send(msg)
-                    lockstep_sent |= msg_id == self.config.lockstep_message
+                    self._send(link, msg)
+                    lockstep_sent |= msg_id == lockstep_id
         for severity, text in self.autopilot.events:
             log.info("%s", text)
-            for link in self.links.links:
-                link.send(self.enc.statustext_encode(severity, text[:50].encode()))
+            for msg in self._statustext(severity, text):
+                for link in self.links.links:
+                    self._send(link, msg)
         self.autopilot.events.clear()
+        if self._delayed is not None:
+            for link, msg in self._delayed.pop_ready(self.t_s):
+                link.send(msg)
         return lockstep_sent
+
+    def _statustext(self, severity: int, text: str) -> list:
+        """STATUSTEXT, split in 50-byte chunks (MAVLink 2 id / chunk_seq) when longer."""
+        data = text.encode("utf-8", "replace")
+        if len(data) <= 50:
+            return [self.enc.statustext_encode(severity, data)]
+        self._text_id = self._text_id % 65535 + 1
+        chunks = [data[i:i + 50] for i in range(0, len(data), 50)]
+        return [self.enc.statustext_encode(severity, chunk, self._text_id, seq)
+                for seq, chunk in enumerate(chunks)]
+
+    def _send(self, link, msg) -> None:
+        if self._delayed is None:
+            link.send(msg)
+        else:  # transport latency, in vehicle time
+            self._delayed.push(self.t_s, (link, msg))
 
     # --- the loop ---------------------------------------------------------------------------
 
@@ -191,7 +220,7 @@ class SitlVehicle:
                 continue
             got_setpoint |= self.handler.is_setpoint(msg)
             for reply in replies:
-                link.send(reply)
+                self._send(link, reply)
         return got_setpoint
 
     def step(self) -> None:

@@ -47,7 +47,9 @@ class Schedule:
             return
         period = max(1, round(1.0 / (rate_hz * self.tick_s)))
         self.period_ticks[msg_id] = period
-        self.next_tick[msg_id] = now_tick
+        # phase-locked to the vehicle clock (ticks that are multiples of the period), so a
+        # flight does not depend on when, in wall time, the request arrived
+        self.next_tick[msg_id] = -(-now_tick // period) * period
 
     def set_interval(self, msg_id: int, interval_us: float, now_tick: int) -> bool:
         """MAV_CMD_SET_MESSAGE_INTERVAL semantics; False if the message is not streamable."""

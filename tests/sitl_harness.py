@@ -70,7 +70,8 @@ class RunningSitl:
     """A SITL vehicle in a background thread with ``n_links`` UDP links."""
 
     def __init__(self, profile: str = "px4", clock: str = "realtime", speed: float = 1.0,
-                 n_links: int = 1, vehicle: str = "f450", urls=None, **config):
+                 n_links: int = 1, vehicle: str = "f450", urls=None,
+                 wait_heartbeat: bool = True, **config):
         self.ports = [free_udp_port() for _ in range(n_links)]
         self.clients = [Client(p) for p in self.ports]
         urls = urls or [f"udpout:127.0.0.1:{p}" for p in self.ports]
@@ -80,9 +81,9 @@ class RunningSitl:
         self.error: BaseException | None = None
         self.thread = threading.Thread(target=self._run, daemon=True)
         self.thread.start()
-        self.client = self.clients[0]
-        for client in self.clients:  # each link is up once its first heartbeat is through
-            client.recv("HEARTBEAT")
+        self.client = self.clients[0] if self.clients else None
+        for client in self.clients if wait_heartbeat else ():
+            client.recv("HEARTBEAT")  # each link is up once its first heartbeat is through
 
     def _run(self) -> None:
         try:

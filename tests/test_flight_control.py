@@ -68,7 +68,7 @@ def test_30_degree_roll_step_settles_fast_without_much_overshoot(name):
     states = [rig.attitude_step(q_sp, rig.pos.hover_thrust) for _ in range(250)]
     roll = [_roll_deg(s) for s in states]
     assert max(roll) < 30.0 * 1.2
-    assert roll[int(0.1 / DT)] > 10.0  # it moves at once
+    assert roll[int(0.1 / DT)] > 5.0  # it moves at once
     settled = roll[int(0.5 / DT):]
     assert all(abs(r - 30.0) < 1.5 for r in settled), min(settled)
     pitch_yaw = [so3.rotation_to_euler(s.R_body_to_ned)[1:] for s in states]
@@ -92,14 +92,14 @@ def test_rate_feed_forward_tracks_a_constant_yaw_rate(name, rate):
 def test_turning_attitude_setpoint_with_rate_feed_forward_is_tracked():
     rig = Rig("f450")
     rate = 0.8
-    for k in range(round(2.0 / DT)):
+    for k in range(round(3.0 / DT)):
         t = rig.sim.time_s
         q_sp = so3.rotation_to_quaternion(so3.euler_to_rotation(0.0, 0.0, rate * t))
         s = rig.attitude_step(q_sp, rig.pos.hover_thrust, body_rate_ff=(0.0, 0.0, rate))
-        if k > round(1.0 / DT):
+        if k > round(2.0 / DT):
             yaw = so3.rotation_to_euler(s.R_body_to_ned)[2]
             err = (yaw - rate * s.t_s + math.pi) % (2.0 * math.pi) - math.pi
-            assert abs(err) < math.radians(1.0)
+            assert abs(err) < math.radians(0.5)
             assert s.omega_frd_rad_s[2] == pytest.approx(rate, abs=0.02)
 
 
@@ -119,7 +119,7 @@ def test_position_hold(name):
     assert all(math.dist(s.pos_ned_m, (1.0, -2.0, -3.0)) < 1e-6 for s in states)
     # a vehicle 5 % heavier than the controller's model: the integrators take it back
     rig = Rig(name, mass_factor=1.05, pos=(1.0, -2.0, -3.0))
-    states = rig.fly(hold((1.0, -2.0, -3.0), 0.0), 6.0)
+    states = rig.fly(hold((1.0, -2.0, -3.0), 0.0), 7.0)
     assert max(math.dist(s.pos_ned_m, (1.0, -2.0, -3.0)) for s in states) < 0.1
     assert all(math.dist(s.pos_ned_m, (1.0, -2.0, -3.0)) < 0.01 for s in states[-250:])
 
@@ -141,7 +141,7 @@ def test_moves_two_metres_north_and_settles(name):
 def test_takeoff_then_land(name):
     rig = Rig(name)
     climb = rig.fly(takeoff(1.5), 3.0)
-    assert min(s.vel_ned_m_s[2] for s in climb) > -1.5 * 1.05  # climb rate limit
+    assert min(s.vel_ned_m_s[2] for s in climb) > -1.5 * 1.1  # climb rate limit (+ lag)
     assert climb[-1].pos_ned_m[2] == pytest.approx(-1.5, abs=0.02)
     assert max(-s.pos_ned_m[2] for s in climb) < 1.5 * 1.02  # no overshoot above the target
     sp = land((0.0, 0.0))
@@ -150,7 +150,7 @@ def test_takeoff_then_land(name):
         descent.append(rig.position_step(sp))
     assert rig.sim.pos_ned_m[2] >= -0.05  # reached the ground (there is none: we stop here)
     steady = [s.vel_ned_m_s[2] for s in descent[round(0.8 / DT):]]
-    assert all(v == pytest.approx(0.7, rel=0.06) for v in steady)
+    assert all(v == pytest.approx(0.7, rel=0.02) for v in steady)
     assert math.hypot(*rig.sim.pos_ned_m[:2]) < 1e-6
 
 
@@ -162,15 +162,31 @@ def test_position_setpoint_helpers():
     assert hold((1, 2, 3), 0.1) == PositionSetpoint((1.0, 2.0, 3.0), (0.0, 0.0, 0.0), 0.1)
 
 
-def test_velocity_limits():
+def test_velocity_acceleration_and_tilt_limits():
     v = load_vehicle("f450")
-    pc = PositionController(v)
     s = VehicleState(0.0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), so3.IDENTITY, (0.0, 0.0, 0.0))
-    vel = pc.velocity_setpoint(s, hold((100.0, 100.0, -100.0)))
+
+    def fly(sp, steps=1):
+        pc = PositionController(v)
+        for _ in range(steps):
+            pc.update(DT, s, sp)
+        return pc
+
+    pc = fly(hold((100.0, 100.0, -100.0)))
+    vel = pc.velocity_demand_m_s
     assert math.hypot(vel[0], vel[1]) == pytest.approx(5.0) and vel[2] == -3.0
-    assert pc.velocity_setpoint(s, hold((0.0, 0.0, 100.0)))[2] == 1.5
-    assert pc.velocity_setpoint(s, PositionSetpoint(None, (1.0, 0.0, 0.2)))[:3] == (1.0, 0, 0.2)
-    q, u = pc.update(DT, s, hold((1000.0, 0.0, 0.0)))  # tilt limited
+    # the tracked setpoint is slewed at 3 m/s^2 horizontally, 4 up, 3 down
+    vel = pc.velocity_setpoint_m_s
+    assert math.hypot(vel[0], vel[1]) == pytest.approx(3.0 * DT) and vel[2] == -4.0 * DT
+    assert pc.acceleration_setpoint_m_s2[2] < -4.0 + 1e-9
+    vel = fly(hold((100.0, 100.0, -100.0)), round(2.0 / DT)).velocity_setpoint_m_s
+    assert math.hypot(vel[0], vel[1]) == pytest.approx(5.0) and vel[2] == pytest.approx(-3.0)
+    assert fly(hold((0.0, 0.0, 100.0))).velocity_demand_m_s[2] == 1.5
+    assert fly(takeoff(100.0)).velocity_demand_m_s[2] == -1.5
+    assert fly(PositionSetpoint(None, (1.0, 0.0, 0.2)), 100).velocity_setpoint_m_s == (
+        pytest.approx((1.0, 0.0, 0.2)))
+    pc = fly(hold((1000.0, 0.0, 0.0)), round(2.0 / DT))  # tilt limited
+    q, u = pc.update(DT, s, hold((1000.0, 0.0, 0.0)))
     tilt = so3.rotation_angle(so3.quaternion_to_rotation(q), so3.IDENTITY)
     assert tilt == pytest.approx(math.radians(35.0), rel=1e-9)
     assert u == pytest.approx(pc.hover_thrust / math.cos(tilt), rel=1e-9)

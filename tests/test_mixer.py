@@ -150,11 +150,12 @@ def test_any_input_stays_in_limits_and_follows_the_written_order(name, u):
             t + sat.thrust_shift)
     assert not sat.outputs_clipped
     np.testing.assert_allclose(got, want, atol=1e-9)
-    # priorities: if roll, pitch and thrust fit alone, only yaw may be given up
+    # priorities: if roll, pitch and thrust fit alone, only yaw may be given up; if they
+    # don't (and yaw doesn't happen to make everything fit), yaw has no say in their share
     _, sat_no_yaw = mixer.mix(r, p, 0.0, t)
     if not sat_no_yaw.saturated:
         assert sat.roll_pitch_scale == 1.0 and sat.thrust_shift == 0.0
-    else:
+    elif sat.saturated:
         assert sat_no_yaw.roll_pitch_scale == sat.roll_pitch_scale
         assert sat_no_yaw.thrust_shift == sat.thrust_shift
     # roll/pitch are only reduced when no collective shift could make them fit

@@ -1,0 +1,88 @@
+"""``sitl-vehicle bench``: lockstep real-time factor over UDP and realtime tick jitter.
+
+A benchmark, not a test: it prints figures. The lockstep figure flies a 30 s hover-and-circle
+with the SITL in a child process over UDP loopback at 250 Hz, answered by
+``LockstepClient`` (the SITL's own controllers); the jitter figure runs the vehicle in real
+time for a few seconds and measures when each tick started against when it was due.
+"""
+
+from __future__ import annotations
+
+import statistics
+import subprocess
+import sys
+import time
+
+
+def lockstep_factor(duration_s: float = 30.0, rate_hz: float = 250.0) -> dict:
+    from .links import LinkSet  # noqa: F401  (fail early if pymavlink is missing)
+    from .lockstep_client import FlightPlan, LockstepClient
+    from .vehicle import load_vehicle
+
+    sys.path.insert(0, "")
+    import socket
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    vehicle = load_vehicle("f450")
+    client = LockstepClient(f"udpin:127.0.0.1:{port}", vehicle, rate_hz)
+    child = subprocess.Popen(
+        [sys.executable, "-m", "sitl_model.cli", "--clock", "lockstep", "--loop-rate",
+         str(rate_hz), "--listen", f"udpout:127.0.0.1:{port}", "--lockstep-timeout-ms", "1000"],
+        stdout=subprocess.DEVNULL)
+    try:
+        hover = min(8.0, duration_s / 3.0)
+        record = client.fly(FlightPlan(hover_s=hover, circle_s=duration_s - hover))
+    finally:
+        child.terminate()
+        child.wait(10)
+        client.close()
+    return {"lockstep_realtime_factor": record.sim_s / record.wall_s,
+            "lockstep_sim_s": record.sim_s, "lockstep_wall_s": record.wall_s,
+            "lockstep_rate_hz": rate_hz}
+
+
+def realtime_jitter(seconds: float = 3.0, loop_rate_hz: float = 500.0) -> dict:
+    from .links import LinkSet
+    from .sitl import SitlConfig, SitlVehicle
+    from .vehicle import load_vehicle
+
+    sim = SitlVehicle(load_vehicle("f450"), LinkSet([]),
+                      SitlConfig(clock="realtime", loop_rate_hz=loop_rate_hz))
+    lateness = []
+    original_step = sim.step
+    start = [None]
+
+    def timed_step():
+        now = time.perf_counter()
+        if start[0] is None:
+            start[0] = (now, sim.tick)
+        t0, k0 = start[0]
+        lateness.append(now - (t0 + (sim.tick - k0) * sim.tick_s))
+        original_step()
+
+    sim.step = timed_step
+    sim.run(seconds)
+    late_us = sorted(x * 1e6 for x in lateness)
+    return {"realtime_loop_rate_hz": loop_rate_hz,
+            "realtime_tick_late_us_median": statistics.median(late_us),
+            "realtime_tick_late_us_p99": late_us[int(0.99 * len(late_us))],
+            "realtime_tick_late_us_max": late_us[-1]}
+
+
+def main(argv: list[str]) -> int:
+    import argparse
+    import json
+
+    parser = argparse.ArgumentParser(prog="sitl-vehicle bench", description=__doc__.splitlines()[0])
+    parser.add_argument("--json", action="store_true", help="print the figures as JSON")
+    parser.add_argument("--duration", type=float, default=30.0, help="lockstep flight (s)")
+    args = parser.parse_args(argv)
+    figures = {**lockstep_factor(args.duration), **realtime_jitter()}
+    if args.json:
+        print(json.dumps(figures))
+    else:
+        for key, value in figures.items():
+            print(f"{key:<34} {value:.4g}")
+    return 0
