@@ -87,9 +87,13 @@ class Autopilot:
         return mode_name(self.profile, self.mode)
 
     def _set_mode(self, mode: FlightMode, t: float, why: str = "") -> None:
+        leaving_takeoff = self.mode is FlightMode.TAKEOFF
         if mode is not self.mode:
             self.mode = mode
             self.say(f"Mode {self.mode_label}{': ' + why if why else ''}", 6 if not why else 4)
+        if leaving_takeoff and mode in (FlightMode.HOLD, FlightMode.GUIDED) \
+                and self.hold_target is not None:
+            return  # hold the takeoff altitude itself, not where the climb was called done
         x = self.physics.pos_ned_m
         yaw = so3.rotation_to_euler(self.physics.R_body_to_ned)[2]
         self.hold_target = (x, yaw)

@@ -15,12 +15,11 @@ import time
 
 
 def lockstep_factor(duration_s: float = 30.0, rate_hz: float = 250.0) -> dict:
+    import socket
+
     from .links import LinkSet  # noqa: F401  (fail early if pymavlink is missing)
     from .lockstep_client import FlightPlan, LockstepClient
     from .vehicle import load_vehicle
-
-    sys.path.insert(0, "")
-    import socket
 
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.bind(("127.0.0.1", 0))
@@ -44,31 +43,30 @@ def lockstep_factor(duration_s: float = 30.0, rate_hz: float = 250.0) -> dict:
 
 
 def realtime_jitter(seconds: float = 3.0, loop_rate_hz: float = 500.0) -> dict:
+    """Wall-clock interval between tick starts in realtime mode, against the nominal period."""
     from .links import LinkSet
     from .sitl import SitlConfig, SitlVehicle
     from .vehicle import load_vehicle
 
     sim = SitlVehicle(load_vehicle("f450"), LinkSet([]),
                       SitlConfig(clock="realtime", loop_rate_hz=loop_rate_hz))
-    lateness = []
+    starts = []
     original_step = sim.step
-    start = [None]
 
     def timed_step():
-        now = time.perf_counter()
-        if start[0] is None:
-            start[0] = (now, sim.tick)
-        t0, k0 = start[0]
-        lateness.append(now - (t0 + (sim.tick - k0) * sim.tick_s))
+        starts.append(time.perf_counter())
         original_step()
 
     sim.step = timed_step
     sim.run(seconds)
-    late_us = sorted(x * 1e6 for x in lateness)
+    period = sim.tick_s
+    intervals = (b - a for a, b in zip(starts[:-1], starts[1:], strict=True))
+    errors_us = sorted(abs(dt - period) * 1e6 for dt in intervals)
     return {"realtime_loop_rate_hz": loop_rate_hz,
-            "realtime_tick_late_us_median": statistics.median(late_us),
-            "realtime_tick_late_us_p99": late_us[int(0.99 * len(late_us))],
-            "realtime_tick_late_us_max": late_us[-1]}
+            "realtime_tick_jitter_us_median": statistics.median(errors_us),
+            "realtime_tick_jitter_us_p99": errors_us[int(0.99 * len(errors_us))],
+            "realtime_tick_jitter_us_max": errors_us[-1],
+            "realtime_pace_error": (starts[-1] - starts[0]) / ((len(starts) - 1) * period) - 1}
 
 
 def main(argv: list[str]) -> int:

@@ -18,15 +18,15 @@ Attitude and rates (:class:`AttitudeRateController`)
     error, and is bounded to ``integrator_limit`` of normalized torque (PX4 ``MC_RR_INT_LIM``).
 
 Position (:class:`PositionController`)
-    position P (1/s) -> velocity setpoint (+ feed-forward; limits: horizontal norm, up, down)
-    -> velocity PID (P 1/s, I 1/s^2, D dimensionless) -> acceleration setpoint (+ the slope
-    of the velocity feed-forward, which is slewed at acceleration limits so that a velocity
-    step, e.g. the start of a landing, does not wind up the integral; there is no trajectory
-    generator: a position step is flown by the P loop within the speed limits)
-    -> thrust direction from the horizontal
-    acceleration against gravity (tilt-limited) and collective thrust that keeps the vertical
-    acceleration -> attitude setpoint with the yaw setpoint, normalized thrust
-    ``u = m (g - a_z) / (z_B . e3) / F_max``.
+    position error -> velocity demand (+ the setpoint's velocity feed-forward): ``K d`` near
+    the target, ``sqrt(2 a d - (a/K)^2)`` farther (so braking never asks more than ``a``, a
+    fraction ``brake_fraction`` of the acceleration limit), limited (horizontal norm, up,
+    down) -> slewed at the acceleration limits, its slope fed forward as acceleration: the
+    velocity loop then tracks without lag, so transients (a step, a take-off, the start of a
+    landing) do not wind up its integral -> velocity PID (P 1/s, I 1/s^2, D dimensionless)
+    -> acceleration -> thrust axis ``normalize(-a_x, -a_y, g)`` tilt-limited, collective
+    ``u = m (g - a_z) / (z_B . e3) / F_max`` (the vertical acceleration is kept) ->
+    attitude setpoint with the heading setpoint. No trajectory generator beyond this.
 
 Default gains were tuned on both vehicle files (tests/test_flight_control.py), with the
 vehicle's 30 ms motor lag, physics at 1 kHz and these controllers at 250 Hz.
@@ -87,7 +87,7 @@ class AttitudeRateController:
         *,
         attitude_p: Vec3 = (6.5, 6.5, 2.8),
         rate_p: Vec3 = (20.0, 20.0, 12.0),
-        rate_i: Vec3 = (10.0, 10.0, 5.0),
+        rate_i: Vec3 = (40.0, 40.0, 20.0),
         rate_d: Vec3 = (0.05, 0.05, 0.0),
         max_rates_rad_s: Vec3 = (220.0 * _DEG, 220.0 * _DEG, 200.0 * _DEG),
         integrator_limit: Vec3 = (0.3, 0.3, 0.3),
@@ -258,7 +258,8 @@ def land(xy_ned_m: tuple[float, float], yaw_rad: float = 0.0,
 
 class PositionController:
     """PX4-like position -> velocity -> acceleration -> (attitude, thrust) (module docstring).
-    Gains are per axis ``(north, east, down)``; accelerations in m/s^2, speeds in m/s."""
+    Gains are per axis ``(north, east, down)`` (one horizontal position gain: north = east);
+    accelerations in m/s^2, speeds in m/s. ``slew_velocity=False``: the plain cascade."""
 
     def __init__(
         self,
@@ -285,6 +286,8 @@ class PositionController:
     ):
         self.vehicle = vehicle
         self.scales = scales or actuator_scales(vehicle)
+        if pos_p[0] != pos_p[1]:
+            raise ValueError(f"pos_p: the horizontal gains must be equal, got {pos_p!r}")
         self.pos_p, self.vel_p = tuple(pos_p), tuple(vel_p)
         self.vel_i, self.vel_d = tuple(vel_i), tuple(vel_d)
         self.max_tilt_rad = float(max_tilt_rad)
@@ -327,18 +330,15 @@ class PositionController:
         return vel
 
     def _position_p(self, x: Vec3, targets, vel: list[float]) -> None:
-        """Add the position loop's velocity to ``vel`` (in place): ``K d`` for small errors
-        ``d``, ``sqrt(2 a d - (a/K)^2)`` beyond ``d = a / K^2`` (same value and slope there),
-        so that braking to the target never asks more than the acceleration limit ``a``
-        (horizontal: on the error's norm, direction kept; vertical: the limit that brakes)."""
+        """Add the position loop's velocity to ``vel`` in place (:func:`_sqrt_p`; horizontal:
+        on the error's norm, direction kept; vertical: with the limit that brakes)."""
         ex = 0.0 if targets[0] is None else targets[0] - x[0]
         ey = 0.0 if targets[1] is None else targets[1] - x[1]
         d = math.hypot(ex, ey)
         if d > 0.0:
-            kx, ky = self.pos_p[0], self.pos_p[1]
-            k = _sqrt_p(d, math.sqrt(kx * ky), self.brake_fraction * self.max_acc_xy) / d
-            vel[0] += k * ex * math.sqrt(kx / ky)
-            vel[1] += k * ey * math.sqrt(ky / kx)
+            k = _sqrt_p(d, self.pos_p[0], self.brake_fraction * self.max_acc_xy) / d
+            vel[0] += k * ex
+            vel[1] += k * ey
         if targets[2] is not None:
             ez = targets[2] - x[2]
             brake = self.max_acc_down if ez < 0.0 else self.max_acc_up

@@ -15,6 +15,7 @@ from __future__ import annotations
 import logging
 import os
 import select
+import time
 
 os.environ.setdefault("MAVLINK20", "1")  # before pymavlink loads its dialect
 
@@ -95,7 +96,8 @@ class LinkSet:
     def wait(self, timeout_s: float) -> bool:
         """Block until some link has data or ``timeout_s`` passes; True if data is there."""
         fds = [fd for fd in (link.fileno() for link in self.links) if fd is not None]
-        if not fds:
+        if not fds:  # nothing to watch: sleep rather than spin
+            time.sleep(max(timeout_s, 0.0))
             return False
         try:
             ready, _, _ = select.select(fds, [], [], max(timeout_s, 0.0))

@@ -105,8 +105,9 @@ class SitlVehicle:
         if msg_id == mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
             return self.handler.autopilot_version()
         if msg_id == mav.MAVLINK_MSG_ID_SYS_STATUS:
-            sensors = 0x3F
-            return self.enc.sys_status_encode(sensors, sensors, sensors, 200,
+            sensors = 0x3F  # gyro, accel, mag, baro, airspeed, GPS
+            health = sensors | mav.MAV_SYS_STATUS_GEOFENCE  # set while no fence is breached
+            return self.enc.sys_status_encode(sensors, sensors, health, 200,
                                               int(self.battery.voltage_V * 1000),
                                               int(self.battery.current_A * 100),
                                               int(self.battery.remaining * 100), 0, 0, 0, 0, 0, 0)
