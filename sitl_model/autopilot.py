@@ -100,7 +100,12 @@ class Autopilot:
         if mode is FlightMode.TAKEOFF:
             self.hold_target = ((x[0], x[1], self.physics.ground_z_ned_m - self.takeoff_alt_m),
                                 yaw)
+        self._reset_controllers()
+
+    def _reset_controllers(self) -> None:
+        """No integrator or setpoint history carries over into a new mode or flight."""
         self.attitude_ctrl.reset()
+        self.position_ctrl.reset()
 
     # --- commands --------------------------------------------------------------------------
 
@@ -119,6 +124,7 @@ class Autopilot:
                 return "Arming denied: no offboard setpoints"
             self.armed = True
             self.landed_since_t = t
+            self._reset_controllers()
             self.say("Armed")
             return None
         if not self.armed:

@@ -96,11 +96,9 @@ class AttitudeRateController:
     ):
         self.vehicle = vehicle
         self.scales = scales or actuator_scales(vehicle)
-        self.attitude_p = tuple(float(v) for v in attitude_p)
-        self.rate_p = tuple(float(v) for v in rate_p)
-        self.rate_i = tuple(float(v) for v in rate_i)
-        self.rate_d = tuple(float(v) for v in rate_d)
-        self.max_rates_rad_s = tuple(float(v) for v in max_rates_rad_s)
+        self.attitude_p, self.rate_p = tuple(attitude_p), tuple(rate_p)
+        self.rate_i, self.rate_d = tuple(rate_i), tuple(rate_d)
+        self.max_rates_rad_s = tuple(max_rates_rad_s)
         self.d_cutoff_hz = float(d_cutoff_hz)
         kp_mean = 0.5 * (self.attitude_p[0] + self.attitude_p[1])
         self.yaw_weight = _clip(self.attitude_p[2] / kp_mean, 0.0, 1.0) if yaw_weight else 1.0
@@ -291,14 +289,11 @@ class PositionController:
         self.pos_p, self.vel_p = tuple(pos_p), tuple(vel_p)
         self.vel_i, self.vel_d = tuple(vel_i), tuple(vel_d)
         self.max_tilt_rad = float(max_tilt_rad)
-        self.max_speed_xy_m_s = float(max_speed_xy_m_s)
-        self.max_speed_up_m_s = float(max_speed_up_m_s)
-        self.max_speed_down_m_s = float(max_speed_down_m_s)
-        self.slew_velocity = bool(slew_velocity)
-        self.max_acc_xy, self.max_acc_up = float(max_acc_xy), float(max_acc_up)
-        self.max_acc_down = float(max_acc_down)
-        self.brake_fraction = float(brake_fraction)
-        self.thrust_min, self.thrust_max = float(thrust_min), float(thrust_max)
+        self.max_speed_xy_m_s, self.max_speed_up_m_s = max_speed_xy_m_s, max_speed_up_m_s
+        self.max_speed_down_m_s, self.slew_velocity = max_speed_down_m_s, slew_velocity
+        self.max_acc_xy, self.max_acc_up, self.max_acc_down = max_acc_xy, max_acc_up, max_acc_down
+        self.brake_fraction = brake_fraction
+        self.thrust_min, self.thrust_max = thrust_min, thrust_max
         self.integrator_limit_m_s2 = tuple(integrator_limit_m_s2)
         self.d_cutoff_hz = float(d_cutoff_hz)
         # normalized thrust per unit specific force: u = f / F_max = (m / F_max) * (f / m)
