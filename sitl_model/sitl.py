@@ -82,6 +82,7 @@ class SitlVehicle:
         self.messages_in = 0
         self.lockstep_timeouts = 0
         self.handler_errors = 0
+        self.last_handler_error = ""
         self._published_state = None
         self._text_id = 0
         self._delayed = LatencyLine(config.latency_s) if config.latency_s > 0 else None
@@ -217,6 +218,7 @@ class SitlVehicle:
             except (ValueError, TypeError, AttributeError, IndexError, OverflowError) as exc:
                 # a message the handler cannot digest must never stop the vehicle
                 self.handler_errors += 1
+                self.last_handler_error = f"{msg.get_type()}: {exc!r}"
                 log.warning("message %s refused: %s", msg.get_type(), exc)
                 continue
             got_setpoint |= self.handler.is_setpoint(msg)
@@ -231,12 +233,12 @@ class SitlVehicle:
         if (self.config.clock == "lockstep" and lockstep_sent and not got
                 and self.autopilot.streaming(self.t_s)):
             deadline = time.perf_counter() + self.config.lockstep_timeout_s
-            while not got:
+            while not got and not self.stopped:
                 remaining = deadline - time.perf_counter()
                 if remaining <= 0.0:
                     self.lockstep_timeouts += 1
                     break
-                if self.links.wait(remaining):
+                if self.links.wait(min(remaining, 0.05)):  # short slices: stop() is prompt
                     got = self._receive()
         dt = self.tick_s
         self.autopilot.update(self.t_s, dt)

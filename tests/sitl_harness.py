@@ -32,6 +32,14 @@ class Client:
         self.conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=system,
                                                source_component=component, dialect="common")
         self.mav = self.conn.mav
+        # the vehicle streams several hundred datagrams a second at 4x speed: a test that
+        # pauses reading must not lose an ack to a full socket buffer
+        self.conn.port.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 22)
+
+    def drain(self) -> None:
+        """Discard what has arrived (a real client keeps reading too)."""
+        while self.conn.recv_match(blocking=False) is not None:
+            pass
 
     def recv(self, types, timeout: float = 5.0, condition=None):
         deadline = time.monotonic() + timeout
@@ -44,8 +52,7 @@ class Client:
 
     def fresh(self, types, timeout: float = 5.0, condition=None):
         """The next matching message sent after this call (older ones are dropped)."""
-        while self.conn.recv_match(blocking=False) is not None:
-            pass
+        self.drain()
         return self.recv(types, timeout, condition)
 
     def command(self, command: int, *params, timeout: float = 5.0):
@@ -99,6 +106,7 @@ class RunningSitl:
             c.close()
         if self.error is not None:
             raise self.error
+        assert self.sim.handler_errors == 0, self.sim.last_handler_error
 
     def __enter__(self) -> RunningSitl:
         return self

@@ -27,6 +27,7 @@ def _attitude(c, seconds, q, thrust, rate_hz=50.0):
     while time.monotonic() < end:
         c.mav.set_attitude_target_send(0, 1, 1, 0b0000_0111, q, 0, 0, 0, thrust)
         time.sleep(1.0 / rate_hz)
+        c.drain()
 
 
 def test_heartbeat_and_version(sitl):

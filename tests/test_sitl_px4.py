@@ -25,6 +25,7 @@ def _stream_actuators(client, thrust: float, seconds: float, rate_hz: float = 50
     while time.monotonic() < end:
         client.mav.set_actuator_control_target_send(0, 0, 1, 1, [0, 0, 0, thrust, 0, 0, 0, 0])
         time.sleep(1.0 / rate_hz)
+        client.drain()
 
 
 def test_starts_on_the_ground_disarmed_in_hold(sitl):
@@ -91,6 +92,7 @@ def test_attitude_targets_fly_through_the_attitude_controller(sitl):
         while time.monotonic() < end:
             c.mav.set_attitude_target_send(0, 1, 1, 0b0000_0111, q, 0, 0, 0, thrust)
             time.sleep(0.02)
+            c.drain()
 
     stream(0.4, [1, 0, 0, 0], 0.0)
     assert c.command(mav.MAV_CMD_DO_SET_MODE, 1, 6).result == mav.MAV_RESULT_ACCEPTED
