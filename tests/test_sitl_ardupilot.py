@@ -93,3 +93,10 @@ def test_guid_timeout_levels_the_vehicle(sitl):
     time.sleep(1.2)  # 4.8 s of vehicle time > GUID_TIMEOUT = 3 s
     att = c.fresh("ATTITUDE")
     assert abs(att.roll) < math.radians(2)
+
+
+def test_guided_nogps_is_a_mode_too(sitl):
+    c = sitl.client
+    assert _set_mode(c, GUIDED_NOGPS).result == mav.MAV_RESULT_ACCEPTED
+    c.recv("HEARTBEAT", condition=lambda m: m.custom_mode == GUIDED_NOGPS)
+    assert _set_mode(c, 99).result == mav.MAV_RESULT_DENIED  # not an ArduCopter mode here

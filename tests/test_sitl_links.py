@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import os
 import signal
+import socket
 import subprocess
 import sys
 import time
 
 import pytest
+from pymavlink import mavutil
 from sitl_harness import Client, RunningSitl, free_udp_port, mav
 
 from sitl_model.links import Link
@@ -95,3 +97,21 @@ def test_latency_delays_telemetry_in_vehicle_time():
 def test_link_names_the_url_it_cannot_open():
     with pytest.raises(OSError, match="/dev/no-such-tty"):
         Link("/dev/no-such-tty", 57600)
+
+
+def test_tcp_link():
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    with RunningSitl("ardupilot", speed=4.0, urls=[f"tcpin:127.0.0.1:{port}"], n_links=0,
+                     wait_heartbeat=False) as sitl:
+        conn = mavutil.mavlink_connection(f"tcp:127.0.0.1:{port}", source_system=255,
+                                          dialect="common")
+        try:
+            hb = conn.recv_match(type="HEARTBEAT", blocking=True, timeout=5)
+            assert hb is not None and hb.autopilot == mav.MAV_AUTOPILOT_ARDUPILOTMEGA
+            battery = conn.recv_match(type="BATTERY_STATUS", blocking=True, timeout=5)
+            assert battery is not None and 0 < battery.battery_remaining <= 100
+            assert sitl.sim.links.links[0].url.startswith("tcpin:")
+        finally:
+            conn.close()

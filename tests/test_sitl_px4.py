@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import struct
 import time
 
 import pytest
@@ -172,3 +173,15 @@ def test_several_links_share_one_vehicle():
         gcs.recv("HEARTBEAT")
         assert companion.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == 0
         gcs.recv("HEARTBEAT", condition=lambda m: m.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED)
+
+
+def test_offboard_loss_can_land_instead_of_hold(sitl):
+    c = sitl.client
+    c.mav.param_set_send(1, 1, b"COM_OBL_RC_ACT", struct.unpack("<f", struct.pack("<i", 4))[0],
+                         mav.MAV_PARAM_TYPE_INT32)  # PX4 sends integers bytewise
+    c.recv("PARAM_VALUE", condition=lambda m: m.param_id == "COM_OBL_RC_ACT")
+    assert sitl.sim.autopilot.params["COM_OBL_RC_ACT"] == 4
+    _stream_actuators(c, 0.0, 0.4)
+    c.mav.set_actuator_control_target_send(0, 0, 1, 1, [0] * 8)
+    assert c.command(mav.MAV_CMD_DO_SET_MODE, 1, 6).result == mav.MAV_RESULT_ACCEPTED
+    c.recv("HEARTBEAT", timeout=3, condition=lambda m: m.custom_mode == LAND)
