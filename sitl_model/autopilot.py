@@ -222,8 +222,8 @@ class Autopilot:
                 self.landed_since_t = t
             delay = (self.params["COM_DISARM_LAND"] if self.profile is Profile.PX4
                      else self.params["DISARM_DELAY"])
-            if self.mode is FlightMode.LAND:
-                delay = max(delay, 0.5)
+            if self.mode is FlightMode.LAND:  # landing completes with a disarm, as both do
+                delay = 0.5 if self.profile is Profile.ARDUPILOT else max(delay, 0.5)
             if delay >= 0 and t - self.landed_since_t >= delay:
                 self.armed = False
                 self.say("Landed: disarmed")

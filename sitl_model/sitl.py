@@ -82,6 +82,7 @@ class SitlVehicle:
         self.messages_in = 0
         self.lockstep_timeouts = 0
         self.handler_errors = 0
+        self._peer_silent = False
         self.last_handler_error = ""
         self._published_state = None
         self._text_id = 0
@@ -230,13 +231,18 @@ class SitlVehicle:
         """One tick of simulated time (publication, lockstep wait, messages, control, physics)."""
         lockstep_sent = self._publish()
         got = self._receive()
+        if got:
+            self._peer_silent = False
         if (self.config.clock == "lockstep" and lockstep_sent and not got
-                and self.autopilot.streaming(self.t_s)):
+                and not self._peer_silent and self.autopilot.streaming(self.t_s)):
             deadline = time.perf_counter() + self.config.lockstep_timeout_s
             while not got and not self.stopped:
                 remaining = deadline - time.perf_counter()
                 if remaining <= 0.0:
+                    # the peer stopped answering: run on (paced) until it streams again, so
+                    # its silence plays out in vehicle time and the failsafes act
                     self.lockstep_timeouts += 1
+                    self._peer_silent = True
                     break
                 if self.links.wait(min(remaining, 0.05)):  # short slices: stop() is prompt
                     got = self._receive()
@@ -253,7 +259,8 @@ class SitlVehicle:
         end_tick = math.inf if math.isinf(duration_s) else self.tick + round(
             duration_s / self.tick_s)
         while not self.stopped and self.tick < end_tick:
-            paced = cfg.clock == "realtime" or not self.autopilot.streaming(self.t_s)
+            paced = (cfg.clock == "realtime" or self._peer_silent
+                     or not self.autopilot.streaming(self.t_s))
             if paced:
                 target = wall0 + (self.tick - tick0) * self.tick_s / cfg.speed
                 delay = target - time.perf_counter()

@@ -13,6 +13,7 @@ import sys
 from pathlib import Path
 
 from ..config_io import ConfigError
+from ..plotting import PlotUnavailable
 
 
 def _parse_vec3(text: str) -> tuple[float, float, float]:
@@ -106,6 +107,42 @@ def build_parser() -> argparse.ArgumentParser:
     check.add_argument("--json", action="store_true", help="print the result as JSON")
     check.set_defaults(handler=_cmd_gains_check)
 
+    run = sub.add_parser(
+        "run", help="fly the controller over MAVLink (the SITL or a real autopilot)",
+        description="Fly the paper's controller over MAVLink against the built-in SITL or a "
+                    "real PX4 / ArduPilot autopilot. Nothing arms unless --arm is given; every "
+                    "exit hands the vehicle back to the autopilot (Hold, or Land with "
+                    "--land-at-end).")
+    run.add_argument("--connect", default="udpin:0.0.0.0:14540", metavar="URL",
+                     help="udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT or a serial device "
+                          "(default udpin:0.0.0.0:14540, where PX4 SITL sends)")
+    run.add_argument("--baud", type=_positive(int), default=921600, help="serial baud rate")
+    _flight_arguments(run)
+    run.add_argument("--output", choices=("actuator", "attitude", "auto"), default="auto",
+                     help="actuator: SET_ACTUATOR_CONTROL_TARGET (PX4 <= 1.13); attitude: "
+                          "SET_ATTITUDE_TARGET (PX4 >= 1.14, ArduPilot GUIDED); auto: by the "
+                          "autopilot's type and version")
+    run.add_argument("--arm", action="store_true", help="let the companion arm the vehicle")
+    run.add_argument("--land-at-end", action="store_true",
+                     help="hand back with Land instead of Hold, and follow the landing")
+    run.add_argument("--target-system", type=_positive(int), default=1, metavar="N",
+                     help="the autopilot's MAVLink system id (default 1)")
+    run.add_argument("--rate", type=_positive(), default=250.0, metavar="HZ",
+                     help="control rate: attitude samples asked for at this rate (default 250)")
+    run.set_defaults(handler=_cmd_run)
+
+    demo = sub.add_parser(
+        "demo", help="start the built-in SITL and fly a figure-8 on it over MAVLink",
+        description="Start the built-in SITL in a child process on a free loopback port, fly "
+                    "a figure-8 with the paper's controller over real MAVLink, land, print the "
+                    "summary, write the logs, and shut the SITL down.")
+    _flight_arguments(demo)
+    demo.add_argument("--autopilot", choices=("px4", "ardupilot"), default="px4",
+                      help="which autopilot the SITL emulates (default px4)")
+    demo.add_argument("--output", choices=("actuator", "attitude", "auto"), default="auto",
+                      help="setpoint kind (default: by the autopilot, as for run)")
+    demo.set_defaults(handler=_cmd_demo)
+
     bench = sub.add_parser("bench", help="benchmarks (print figures; not tests)",
                            description="Benchmarks.")
     bench_sub = bench.add_subparsers(dest="bench_command", required=True, metavar="WHAT")
@@ -118,7 +155,87 @@ def build_parser() -> argparse.ArgumentParser:
     control.add_argument("--steps", type=_positive(int), default=5000,
                          help="control steps timed per controller (default 5000)")
     control.set_defaults(handler=_cmd_bench_control)
+
+    plot = sub.add_parser(
+        "plot", help="figures (PNG) of a flight from its control log",
+        description="Write PNG figures of one flight from its per-step control log (CSV): "
+                    "path, position error, attitude error, commands, and the controller's "
+                    "reference-derivative estimates. Needs matplotlib (the 'plot' extra).")
+    plot.add_argument("log", type=Path, metavar="LOG", help="control log CSV (sim --log FILE)")
+    plot.add_argument("--out", type=Path, default=None, metavar="DIR",
+                      help="folder for the figures (default: <log folder>/<log stem>_plots)")
+    plot.add_argument("--vehicle", default=None, metavar="NAME_OR_FILE",
+                      help="built-in vehicle name or vehicle YAML file: draw its thrust and "
+                           "moment limits on the commands figure")
+    plot.set_defaults(handler=_cmd_plot)
     return parser
+
+
+def _flight_arguments(p) -> None:
+    p.add_argument("--vehicle", default="f450", help="vehicle name or file (default f450)")
+    p.add_argument("--gains", default=None, help="gains name or file (default: the vehicle's)")
+    p.add_argument("--reference", default="figure8",
+                   help="built-in trajectory name or trajectory file (default figure8)")
+    p.add_argument("--duration", type=_positive(), default=16.0, metavar="S",
+                   help="seconds of tracking after the takeoff (default 16)")
+    p.add_argument("--takeoff-altitude", type=_positive(), default=None, metavar="M",
+                   help="altitude of the reference's start above the vehicle (default: the "
+                        "reference's own)")
+    p.add_argument("--log-dir", type=Path, default=Path("runs"), metavar="DIR",
+                   help="where the .tlog and the control log go (default runs/)")
+    p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+
+
+def _print_flight(summary: dict, as_json: bool) -> None:
+    if as_json:
+        print(json.dumps(summary))
+        return
+    for text in summary.get("events", []):
+        print(f"  {text}")
+    width = max(len(k) for k in summary)
+    for key, value in summary.items():
+        if key == "events":
+            continue
+        shown = f"{value:.6g}" if isinstance(value, float) else str(value)
+        print(f"{key:<{width}}  {shown}")
+
+
+def _cmd_run(args) -> int:
+    from ..flight import FlightOptions, FlightRefused
+    from ..reference import load_trajectory
+    from ..run_flight import run_flight
+
+    vehicle, gains = _load_common(args.vehicle, args.gains)
+    trajectory = load_trajectory(args.reference)
+    options = FlightOptions(output=args.output, duration_s=args.duration, arm=args.arm,
+                            land_at_end=args.land_at_end, rate_hz=args.rate,
+                            target_system=args.target_system,
+                            takeoff_altitude_m=args.takeoff_altitude)
+    try:
+        result = run_flight(args.connect, args.baud, vehicle, gains, trajectory, options,
+                            args.log_dir)
+    except FlightRefused as exc:
+        print(f"companion run: refused: {exc}", file=sys.stderr)
+        return 3
+    _print_flight(result.summary, args.json)
+    return 0
+
+
+def _cmd_demo(args) -> int:
+    from ..flight import FlightRefused
+    from ..reference import load_trajectory
+    from ..run_flight import run_demo
+
+    vehicle, gains = _load_common(args.vehicle, args.gains)
+    trajectory = load_trajectory(args.reference)
+    try:
+        result = run_demo(vehicle, gains, trajectory, args.log_dir, args.autopilot,
+                          args.duration, args.output)
+    except FlightRefused as exc:
+        print(f"companion demo: refused: {exc}", file=sys.stderr)
+        return 3
+    _print_flight(result.summary, args.json)
+    return 0
 
 
 def _load_common(vehicle_name: str, gains_name: str | None):
@@ -186,12 +303,35 @@ def _cmd_bench_control(args) -> int:
     return 0
 
 
+def _vehicle_limits(vehicle_name: str) -> dict:
+    """Thrust and moment limits of a vehicle for the commands figure: the rotors' summed
+    maximum thrust and the mixer's full-scale roll/pitch and yaw moments."""
+    from sitl_model.mixer import actuator_scales
+    from sitl_model.vehicle import load_vehicle
+
+    vehicle = load_vehicle(vehicle_name)
+    scales = actuator_scales(vehicle)
+    roll_pitch = 1.0 / scales.roll_pitch_scale_per_Nm
+    return {"max_thrust_N": vehicle.max_total_thrust_N,
+            "max_moment_Nm": (roll_pitch, roll_pitch, 1.0 / scales.yaw_scale_per_Nm)}
+
+
+def _cmd_plot(args) -> int:
+    from ..plotting import plot_flight
+
+    limits = _vehicle_limits(args.vehicle) if args.vehicle else None
+    out = args.out if args.out is not None else args.log.parent / f"{args.log.stem}_plots"
+    for path in plot_flight(args.log, out, limits=limits):
+        print(path)
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
         return args.handler(args)
-    except (ConfigError, ValueError, OSError) as exc:
+    except (ConfigError, ValueError, OSError, PlotUnavailable) as exc:
         print(f"companion {args.command}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

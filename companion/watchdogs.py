@@ -1,0 +1,64 @@
+"""Watchdogs of the companion's control loop: each has a documented threshold and reaction.
+
+Every check returns None, or the reason the flight must stop; the caller then stops sending
+setpoints at once and hands the vehicle back to the autopilot (``Handover``).
+
+| watchdog | threshold (default) | reaction |
+| --- | --- | --- |
+| stale attitude | newest attitude older than 50 ms (vehicle time) at a control step | hand back |
+| stale position | newest position older than 200 ms | hand back |
+| non-finite | NaN or inf in the state or in a command | hand back, nothing is sent |
+| tilt | tilt beyond 70 degrees | hand back |
+| box | position outside +-100 m north/east, 0 to 50 m up | hand back |
+| mode taken over | the autopilot left OFFBOARD / GUIDED | stop commanding at once |
+| link loss | no autopilot HEARTBEAT for 1.5 s (wall) | stop; the autopilot's own failsafe acts |
+| reference | the reference ended or failed | hand back |
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from .control.types import Command, VehicleState
+
+
+@dataclass(frozen=True)
+class WatchdogLimits:
+    stale_attitude_s: float = 0.05
+    stale_position_s: float = 0.2
+    max_tilt_deg: float = 70.0
+    box_north_east_m: float = 100.0
+    box_up_m: float = 50.0
+    box_down_m: float = 1.0  # below home (z > +1 m): something is wrong
+    link_loss_s: float = 1.5
+
+
+def check_state(limits: WatchdogLimits, state: VehicleState, position_t_s: float,
+                now_t_s: float) -> str | None:
+    if now_t_s - state.t_s > limits.stale_attitude_s:
+        return (f"stale attitude: newest sample {1e3 * (now_t_s - state.t_s):.0f} ms old "
+                f"(limit {1e3 * limits.stale_attitude_s:.0f} ms)")
+    if state.t_s - position_t_s > limits.stale_position_s:
+        return (f"stale position: newest sample {1e3 * (state.t_s - position_t_s):.0f} ms old "
+                f"(limit {1e3 * limits.stale_position_s:.0f} ms)")
+    values = (*state.pos_ned_m, *state.vel_ned_m_s, *state.R_body_to_ned,
+              *state.omega_frd_rad_s)
+    if not all(math.isfinite(v) for v in values):
+        return "non-finite value in the vehicle state"
+    tilt = math.degrees(math.acos(max(-1.0, min(1.0, state.R_body_to_ned[8]))))
+    if tilt > limits.max_tilt_deg:
+        return f"tilt {tilt:.0f} deg beyond {limits.max_tilt_deg:.0f} deg"
+    x, y, z = state.pos_ned_m
+    if (abs(x) > limits.box_north_east_m or abs(y) > limits.box_north_east_m
+            or -z > limits.box_up_m or z > limits.box_down_m):
+        return (f"position ({x:.1f}, {y:.1f}, {z:.1f}) m NED outside the box "
+                f"(+-{limits.box_north_east_m:g} m, up to {limits.box_up_m:g} m)")
+    return None
+
+
+def check_command(cmd: Command) -> str | None:
+    values = (cmd.thrust_N, *cmd.moment_frd_Nm, *cmd.R_d, *cmd.omega_d_frd_rad_s)
+    if not all(math.isfinite(v) for v in values):
+        return "non-finite value in the controller's command"
+    return None
