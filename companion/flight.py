@@ -97,7 +97,7 @@ class Flight:
         """Process messages (answering each attitude sample) until ``until()`` or timeout."""
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
-            if self.interrupted:
+            if self.interrupted and self.phase != "handback":  # the hand-back itself runs on
                 raise KeyboardInterrupt
             self.link.heartbeat_if_due()
             for msg in self.link.receive(min(0.05, max(deadline - time.monotonic(), 0.0))):

@@ -238,18 +238,19 @@ def _reference(d) -> tuple[np.ndarray, str]:
     return np.where(known, true, sampled), label
 
 
-def _finite_stats(values: np.ndarray) -> str:
+def _finite_stats(values: np.ndarray, unit: str) -> str:
     finite = values[np.isfinite(values)]
     if finite.size == 0:
         return "no finite values"
-    return f"rms {math.sqrt(float(np.mean(finite ** 2))):.3g}, max {float(finite.max()):.3g}"
+    return (f"rms {math.sqrt(float(np.mean(finite ** 2))):.3g}, "
+            f"max {float(finite.max()):.3g} {unit}")
 
 
-def _finite_range(values: np.ndarray) -> str:
+def _finite_range(values: np.ndarray, unit: str) -> str:
     finite = values[np.isfinite(values)]
     if finite.size == 0:
         return "no finite values"
-    return f"min {float(finite.min()):.3g}, max {float(finite.max()):.3g}"
+    return f"min {float(finite.min()):.3g}, max {float(finite.max()):.3g} {unit}"
 
 
 def _draw_path(fig, d) -> str:
@@ -279,7 +280,7 @@ def _draw_position_error(fig, d) -> str:
     t = d["t_s"]
     norm, axes = fig.subplots(2, 1, sharex=True)
     norm.plot(t, d["pos_err_m"], color="k",
-              label=f"|position error| ({_finite_stats(d['pos_err_m'])} m)")
+              label=f"|position error| ({_finite_stats(d['pos_err_m'], 'm')})")
     norm.set_ylabel("error (m)")
     norm.set_ylim(bottom=0.0)
     norm.set_title("Position error magnitude (pos_err_m)")
@@ -298,7 +299,7 @@ def _draw_position_error(fig, d) -> str:
 def _draw_attitude_error(fig, d) -> str:
     ax = fig.subplots()
     ax.plot(d["t_s"], d["att_err_deg"], color="C4",
-            label=f"angle from R to R_d ({_finite_stats(d['att_err_deg'])} deg)")
+            label=f"angle from R to R_d ({_finite_stats(d['att_err_deg'], 'deg')})")
     ax.set_ylim(bottom=0.0)
     ax.set_xlabel("time (s)")
     ax.set_ylabel("attitude error (deg)")
@@ -311,7 +312,7 @@ def _draw_commands(fig, d, max_thrust, max_moment) -> str:
     t = d["t_s"]
     thrust_ax, rp_ax, yaw_ax = fig.subplots(3, 1, sharex=True)
     thrust_ax.plot(t, d["thrust_cmd_N"], color="k",
-                   label=f"thrust command ({_finite_range(d['thrust_cmd_N'])} N)")
+                   label=f"thrust command ({_finite_range(d['thrust_cmd_N'], 'N')})")
     thrust_ax.axhline(0.0, **_ZERO_STYLE)
     if max_thrust is not None:
         thrust_ax.axhline(max_thrust, label=f"max thrust {max_thrust:.3g} N", **_LIMIT_STYLE)
@@ -378,7 +379,7 @@ def _draw_estimates(fig, d) -> str:
         (acc_ax, "a", "m_s2", "acceleration (m/s\u00b2)", "Reference acceleration"),
     )
     for ax, q, unit, ylabel, title in panels:
-        any_truth = False
+        any_truth = any_estimate = False
         for axis, letter, colour in zip(_AXES, "xyz", _COLOURS, strict=True):
             truth = d[f"true_{q}{letter}_{unit}"]
             if np.isfinite(truth).any():
@@ -386,12 +387,28 @@ def _draw_estimates(fig, d) -> str:
                 any_truth = True
                 ax.plot(t, truth, color=colour, linewidth=4.0, alpha=0.3, solid_capstyle="butt",
                         label=f"{axis} true")
-            ax.plot(t, d[f"est_{q}{letter}_{unit}"], color=colour, linewidth=1.1,
-                    label=f"{axis} estimate")
+            estimate = d[f"est_{q}{letter}_{unit}"]
+            if np.isfinite(estimate).any():
+                any_estimate = True
+                ax.plot(t, estimate, color=colour, linewidth=1.1, label=f"{axis} estimate")
         ax.axhline(0.0, **_ZERO_STYLE)
         ax.set_ylabel(ylabel)
-        ax.set_title(title + (" (NED): estimate (line) vs truth (pale band)" if any_truth
-                              else " (NED): estimate; no truth in this log"))
-        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
+        if any_truth and any_estimate:
+            title += " (NED): estimate (line) vs truth (pale band)"
+        elif any_estimate:
+            title += " (NED): estimate; no truth in this log"
+        elif any_truth:
+            title += " (NED): truth; no estimates in this log"
+        else:
+            title += " (NED): neither estimates nor truth in this log"
+            ax.text(0.5, 0.5, "no data", transform=ax.transAxes, ha="center", va="center",
+                    color="0.5")
+        ax.set_title(title)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
     acc_ax.set_xlabel("time (s)")
+    finite_t = t[np.isfinite(t)]
+    if finite_t.size and not (vel_ax.lines[1:] or acc_ax.lines[1:]):  # only the zero lines
+        lo, hi = float(finite_t.min()), float(finite_t.max())
+        acc_ax.set_xlim(lo, hi if hi > lo else lo + 1.0)
     return "Controller estimates of the reference derivatives"

@@ -1,0 +1,217 @@
+"""The companion flying the SITL: separate processes over real UDP (and a pseudo-terminal),
+in lockstep; tracking against companion sim, and the safety paths."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import pytest
+from sitl_harness import Client, free_udp_port, mav
+
+from companion.gains_file import load_gains
+from companion.reference import load_trajectory
+from companion.sim import SimConfig, run_simulation
+from sitl_model.vehicle import load_vehicle
+
+PY = sys.executable
+
+
+def start_sitl(*args, ports=()):
+    links = [a for p in ports for a in ("--listen", f"udpout:127.0.0.1:{p}")]
+    return subprocess.Popen([PY, "-m", "sitl_model.cli", "--clock", "lockstep",
+                             "--loop-rate", "250", *links, *args],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+
+
+def companion(*args, tmp_path):
+    return subprocess.Popen([PY, "-m", "companion.cli.main", "run", "--json",
+                             "--log-dir", str(tmp_path), *args],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def finish(proc, timeout=120):
+    out, err = proc.communicate(timeout=timeout)
+    summary = json.loads(out.strip().splitlines()[-1]) if out.strip() else None
+    return proc.returncode, summary, err
+
+
+def stop(proc):
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGTERM)
+        try:
+            proc.wait(10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+
+
+def sim_rms(reference: str) -> float:
+    m = run_simulation(load_vehicle("f450"), load_gains("default"), load_trajectory(reference),
+                       SimConfig(duration_s=15)).metrics
+    return m["rms_position_error_m"]
+
+
+@pytest.mark.parametrize("profile, output, reference", [
+    ("px4", "actuator", "figure8"), ("px4", "attitude", "circle"),
+    ("ardupilot", "attitude", "figure8"), ("ardupilot", "attitude", "circle"),
+])
+def test_tracking_over_mavlink_matches_companion_sim(profile, output, reference, tmp_path):
+    port = free_udp_port()
+    params = tmp_path / "params.yaml"
+    params.write_text("GUID_OPTIONS: 8\n" if profile == "ardupilot" else "COM_OF_LOSS_T: 1.0\n")
+    sitl = start_sitl("--autopilot", profile, "--params", str(params), ports=[port])
+    try:
+        code, summary, err = finish(companion(
+            "--connect", f"udpin:127.0.0.1:{port}", "--arm", "--land-at-end", "--output",
+            output, "--reference", reference, "--duration", "10", tmp_path=tmp_path))
+    finally:
+        stop(sitl)
+    assert code == 0, err
+    assert summary["end_reason"] == "reference ended" and summary["output"] == output
+    assert "landed and disarmed" in summary["events"]
+    assert summary["min_thrust_cmd_N"] > 0
+    assert summary["rms_position_error_m"] <= 1.25 * sim_rms(reference)
+    assert os.path.getsize(summary["tlog"]) > 10000
+    rows = open(summary["control_log"]).read().splitlines()
+    assert len(rows) == summary["control_steps"] + 1
+
+
+def _pty_relay(fd_a, fd_b, stop_event):
+    """Bytes between two pseudo-terminal masters: a serial cable in software."""
+    import select
+
+    while not stop_event.is_set():
+        ready, _, _ = select.select([fd_a, fd_b], [], [], 0.05)
+        for src in ready:
+            try:
+                data = os.read(src, 65536)
+            except OSError:
+                return
+            os.write(fd_b if src == fd_a else fd_a, data)
+
+
+def test_tracking_over_a_pseudo_terminal_serial_link(tmp_path):
+    m1, s1 = os.openpty()
+    m2, s2 = os.openpty()
+    halt = threading.Event()
+    relay = threading.Thread(target=_pty_relay, args=(m1, m2, halt), daemon=True)
+    relay.start()
+    sitl = start_sitl("--listen", os.ttyname(s1), "--baud", "921600")
+    try:
+        code, summary, err = finish(companion(
+            "--connect", os.ttyname(s2), "--baud", "921600", "--arm", "--land-at-end",
+            "--reference", "circle", "--duration", "10", tmp_path=tmp_path))
+    finally:
+        stop(sitl)
+        halt.set()
+        relay.join(2)
+        for fd in (m1, s1, m2, s2):
+            os.close(fd)
+    assert code == 0, err
+    assert summary["end_reason"] == "reference ended"
+    assert summary["rms_position_error_m"] <= 1.25 * sim_rms("circle")
+
+
+def test_refusals_say_what_to_check(tmp_path):
+    port = free_udp_port()
+    sitl = start_sitl("--autopilot", "ardupilot", ports=[port])  # GUID_OPTIONS = 0
+    try:
+        code, _, err = finish(companion("--connect", f"udpin:127.0.0.1:{port}", "--arm",
+                                        tmp_path=tmp_path), timeout=60)
+        assert code == 3 and "GUID_OPTIONS" in err and "set GUID_OPTIONS to 8" in err
+        code, _, err = finish(companion("--connect", f"udpin:127.0.0.1:{port}", "--output",
+                                        "actuator", tmp_path=tmp_path), timeout=60)
+        assert code == 3 and "ArduPilot ignores SET_ACTUATOR_CONTROL_TARGET" in err
+    finally:
+        stop(sitl)
+    port = free_udp_port()
+    sitl = start_sitl(ports=[port])
+    try:  # no --arm: nothing arms
+        code, _, err = finish(companion("--connect", f"udpin:127.0.0.1:{port}",
+                                        tmp_path=tmp_path), timeout=60)
+        assert code == 3 and "pass --arm" in err
+    finally:
+        stop(sitl)
+
+
+def _flying(tmp_path, *extra, ports=2):
+    """SITL with a companion link and a ground-station link; the companion in the air."""
+    p_comp, p_gcs = free_udp_port(), free_udp_port()
+    gcs = Client(p_gcs)
+    sitl = start_sitl(*extra, ports=[p_comp, p_gcs])
+    proc = companion("--connect", f"udpin:127.0.0.1:{p_comp}", "--arm", "--reference",
+                     "hover", "--duration", "60", tmp_path=tmp_path)
+    gcs.recv("HEARTBEAT", timeout=10, condition=lambda m: (m.custom_mode >> 16) & 0xFF == 6)
+    gcs.recv("LOCAL_POSITION_NED", timeout=20, condition=lambda m: m.z < -1.0)
+    return sitl, proc, gcs
+
+
+def test_operator_takes_over_mid_flight(tmp_path):
+    sitl, proc, gcs = _flying(tmp_path)
+    try:
+        gcs.command(mav.MAV_CMD_DO_SET_MODE, 1, 4, 3)  # the operator switches to Hold
+        code, summary, err = finish(proc, timeout=60)
+        assert code == 0, err
+        assert "left OFFBOARD" in summary["end_reason"]
+        hb = gcs.recv("HEARTBEAT", condition=lambda m: m.get_srcSystem() == 1)
+        assert hb.custom_mode == (4 << 16) | (3 << 24)  # still in the operator's Hold
+    finally:
+        stop(proc)
+        stop(sitl)
+        gcs.close()
+
+
+def test_sigint_mid_flight_hands_back(tmp_path):
+    sitl, proc, gcs = _flying(tmp_path)
+    try:
+        proc.send_signal(signal.SIGINT)
+        code, summary, err = finish(proc, timeout=60)
+        assert code == 0, err
+        assert summary["end_reason"].startswith("interrupted")
+        assert any("Hold: accepted" in e for e in summary["events"])
+        gcs.recv("HEARTBEAT", timeout=5, condition=lambda m: m.custom_mode == (4 << 16) | (3 << 24))
+    finally:
+        stop(proc)
+        stop(sitl)
+        gcs.close()
+
+
+def test_state_stream_stops_and_the_autopilot_fails_safe(tmp_path):
+    sitl, proc, gcs = _flying(tmp_path)
+    try:
+        os.kill(sitl.pid, signal.SIGSTOP)  # the vehicle's stream stops dead
+        code, summary, err = finish(proc, timeout=60)
+        assert code == 0, err
+        assert ("state stream stopped" in summary["end_reason"]
+                or "link lost" in summary["end_reason"])
+        os.kill(sitl.pid, signal.SIGCONT)
+        # with setpoints gone, the SITL's own offboard-loss failsafe puts it in Hold
+        gcs.recv("HEARTBEAT", timeout=20, condition=lambda m: m.custom_mode == (4 << 16) | (3 << 24))
+    finally:
+        os.kill(sitl.pid, signal.SIGCONT)
+        stop(proc)
+        stop(sitl)
+        gcs.close()
+
+
+def test_sitl_restart_under_the_companion(tmp_path):
+    p_comp = free_udp_port()
+    sitl = start_sitl(ports=[p_comp])
+    proc = companion("--connect", f"udpin:127.0.0.1:{p_comp}", "--arm", "--reference", "hover",
+                     "--duration", "60", tmp_path=tmp_path)
+    try:
+        time.sleep(4.0)
+        stop(sitl)
+        sitl = start_sitl(ports=[p_comp])  # a fresh vehicle: its clock starts again at 0
+        code, summary, err = finish(proc, timeout=60)
+        assert code == 0, err
+        assert ("restarted" in summary["end_reason"] or "left OFFBOARD" in summary["end_reason"]
+                or "stream stopped" in summary["end_reason"] or "link lost" in summary["end_reason"])
+    finally:
+        stop(proc)
+        stop(sitl)
