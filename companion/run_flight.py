@@ -34,8 +34,9 @@ class RunResult:
 
 
 class _Metrics:
-    def __init__(self, log_writer: ControlLogWriter, takeoff_s: float):
+    def __init__(self, log_writer: ControlLogWriter, takeoff_s: float, controller):
         self.log = log_writer
+        self.controller = controller
         self.takeoff_s = takeoff_s
         self.t, self.err, self.att, self.thrust = [], [], [], []
         self.max_ortho = 0.0
@@ -50,7 +51,7 @@ class _Metrics:
         self.thrust.append(cmd.thrust_N)
         if len(self.t) % 25 == 1:
             self.max_ortho = max(self.max_ortho, so3.orthonormality_error(cmd.R_d))
-        self.log.write(state, sample, cmd, {}, truth, e, a)
+        self.log.write(state, sample, cmd, self.controller.diagnostics, truth, e, a)
 
     def summary(self, controller) -> dict:
         t, err = np.array(self.t), np.array(self.err)
@@ -85,7 +86,7 @@ def run_flight(url: str, baud: int, vehicle, gains, trajectory, options: FlightO
                                   1.0 / options.rate_hz)
     link = CompanionLink(url, baud, options.target_system, tlog_path)
     writer = ControlLogWriter(control_path)
-    metrics = _Metrics(writer, options.takeoff_s)
+    metrics = _Metrics(writer, options.takeoff_s, controller)
 
     def reference_factory(pos, yaw):
         plan = TakeoffThenTrajectory(trajectory, pos, yaw, options.takeoff_s,

@@ -20,6 +20,7 @@ from companion.sim import SimConfig, run_simulation
 from sitl_model.vehicle import load_vehicle
 
 PY = sys.executable
+HOLD = (4 << 16) | (3 << 24)  # PX4 AUTO.LOITER
 
 
 def start_sitl(*args, ports=()):
@@ -159,7 +160,7 @@ def test_operator_takes_over_mid_flight(tmp_path):
         assert code == 0, err
         assert "left OFFBOARD" in summary["end_reason"]
         hb = gcs.recv("HEARTBEAT", condition=lambda m: m.get_srcSystem() == 1)
-        assert hb.custom_mode == (4 << 16) | (3 << 24)  # still in the operator's Hold
+        assert hb.custom_mode == HOLD  # still in the operator's Hold
     finally:
         stop(proc)
         stop(sitl)
@@ -174,7 +175,7 @@ def test_sigint_mid_flight_hands_back(tmp_path):
         assert code == 0, err
         assert summary["end_reason"].startswith("interrupted")
         assert any("Hold: accepted" in e for e in summary["events"])
-        gcs.recv("HEARTBEAT", timeout=5, condition=lambda m: m.custom_mode == (4 << 16) | (3 << 24))
+        gcs.recv("HEARTBEAT", timeout=5, condition=lambda m: m.custom_mode == HOLD)
     finally:
         stop(proc)
         stop(sitl)
@@ -191,7 +192,7 @@ def test_state_stream_stops_and_the_autopilot_fails_safe(tmp_path):
                 or "link lost" in summary["end_reason"])
         os.kill(sitl.pid, signal.SIGCONT)
         # with setpoints gone, the SITL's own offboard-loss failsafe puts it in Hold
-        gcs.recv("HEARTBEAT", timeout=20, condition=lambda m: m.custom_mode == (4 << 16) | (3 << 24))
+        gcs.recv("HEARTBEAT", timeout=20, condition=lambda m: m.custom_mode == HOLD)
     finally:
         os.kill(sitl.pid, signal.SIGCONT)
         stop(proc)
@@ -210,8 +211,9 @@ def test_sitl_restart_under_the_companion(tmp_path):
         sitl = start_sitl(ports=[p_comp])  # a fresh vehicle: its clock starts again at 0
         code, summary, err = finish(proc, timeout=60)
         assert code == 0, err
-        assert ("restarted" in summary["end_reason"] or "left OFFBOARD" in summary["end_reason"]
-                or "stream stopped" in summary["end_reason"] or "link lost" in summary["end_reason"])
+        reason = summary["end_reason"]
+        assert any(k in reason for k in ("restarted", "left OFFBOARD", "stream stopped",
+                                          "link lost")), reason
     finally:
         stop(proc)
         stop(sitl)
