@@ -201,13 +201,18 @@ class Flight:
             self._send_hold()
 
     def _send_hold(self) -> None:
-        """A setpoint that holds the current state: no thrust on the ground, current attitude."""
+        """A setpoint that holds the current state, so the switch makes no jump: no thrust on
+        the ground; in the air, hover thrust at the current attitude."""
         st = self.tracker
+        airborne = self.ap.landed_state in (mav.MAV_LANDED_STATE_IN_AIR,
+                                            mav.MAV_LANDED_STATE_TAKEOFF,
+                                            mav.MAV_LANDED_STATE_LANDING)
+        thrust = self.allocation.thrust_to_normalized(self.vehicle.weight_N) if airborne else 0.0
         if self.output == "actuator":
-            self._send_actuator((0.0, 0.0, 0.0, 0.0))
+            self._send_actuator((0.0, 0.0, 0.0, thrust))
         else:
             q = so3.rotation_to_quaternion(st.R_body_to_ned)
-            self._send_attitude(q, (0.0, 0.0, 0.0), 0.0)
+            self._send_attitude(q, (0.0, 0.0, 0.0), thrust)
 
     def _send_actuator(self, controls) -> None:
         self.link.send(self.link.mav.set_actuator_control_target_encode(
