@@ -155,6 +155,14 @@ def build_parser() -> argparse.ArgumentParser:
     control.add_argument("--steps", type=_positive(int), default=5000,
                          help="control steps timed per controller (default 5000)")
     control.set_defaults(handler=_cmd_bench_control)
+    link_bench = bench_sub.add_parser(
+        "link", help="the companion's loop against the SITL in real time: loop rate, latency, "
+                     "CPU split", description="Loop rate and overruns at 250 and 500 Hz, latency "
+                     "from a state message's arrival to the command's send, CPU per cycle.")
+    link_bench.add_argument("--json", action="store_true", help="print the figures as JSON")
+    link_bench.add_argument("--seconds", type=_positive(), default=6.0,
+                            help="seconds of tracking per rate (default 6)")
+    link_bench.set_defaults(handler=_cmd_bench_link)
 
     plot = sub.add_parser(
         "plot", help="figures (PNG) of a flight from its control log",
@@ -323,6 +331,18 @@ def _cmd_plot(args) -> int:
     out = args.out if args.out is not None else args.log.parent / f"{args.log.stem}_plots"
     for path in plot_flight(args.log, out, limits=limits):
         print(path)
+    return 0
+
+
+def _cmd_bench_link(args) -> int:
+    from ..bench_link import bench_link
+
+    figures = bench_link(args.seconds)
+    if args.json:
+        print(json.dumps(figures))
+    else:
+        for key, value in figures.items():
+            print(f"{key:<32} {value:.4g}")
     return 0
 
 

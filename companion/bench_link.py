@@ -1,0 +1,123 @@
+"""``companion bench link``: the companion's loop against the SITL in real time (figures only).
+
+For each control rate it starts ``sitl-vehicle`` (realtime clock, loop at that rate) in a
+child process, flies a hover with the paper's controller over UDP loopback, and measures:
+the sustained loop rate and overruns (attitude samples that arrived but were not answered
+before the next one), the latency from a state message's arrival to the command's send
+(median, p99), and the CPU time per cycle split into decode, control and encode.
+"""
+
+from __future__ import annotations
+
+import statistics
+import subprocess
+import sys
+import time
+
+from .flight import Flight, FlightOptions
+from .mavlink_link import CompanionLink
+from .reference import SampledReference, load_trajectory
+from .reference.flight_plan import TakeoffThenTrajectory
+from .run_flight import free_udp_port
+from .sim import build_controller
+
+
+class _TimedLink(CompanionLink):
+    """Times decoding (recv_msg calls that return a message) and encoding plus sending."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.decode_s, self.send_s = [], []
+        recv_msg = self.conn.recv_msg
+
+        def timed_recv_msg():
+            t0 = time.perf_counter()
+            msg = recv_msg()
+            if msg is not None:
+                t1 = time.perf_counter()
+                self.decode_s.append(t1 - t0)
+                msg._arrival = t1
+            return msg
+
+        self.conn.recv_msg = timed_recv_msg
+
+    def send(self, msg):
+        t0 = time.perf_counter()
+        super().send(msg)
+        self.send_s.append(time.perf_counter() - t0)
+
+
+class _TimedFlight(Flight):
+    def _dispatch(self, msg):
+        if msg.get_type() == "ATTITUDE_QUATERNION":
+            self._arrival = getattr(msg, "_arrival", time.perf_counter())
+        super()._dispatch(msg)
+
+    def _control_step(self):
+        t0 = time.perf_counter()
+        super()._control_step()
+        t1 = time.perf_counter()
+        self.cycle.append((self._arrival, t0, t1))
+
+
+def _measure(rate_hz: float, seconds: float) -> dict:
+    from sitl_model.vehicle import load_vehicle
+
+    from .gains_file import load_gains
+
+    port = free_udp_port()
+    child = subprocess.Popen(
+        [sys.executable, "-m", "sitl_model.cli", "--clock", "realtime", "--loop-rate",
+         str(rate_hz), "--listen", f"udpout:127.0.0.1:{port}"], stdout=subprocess.DEVNULL)
+    vehicle, gains = load_vehicle("f450"), load_gains("default")
+    hover = load_trajectory("hover")
+    controller = build_controller("paper", vehicle, gains, hover, None, 1.0 / rate_hz)
+    link = _TimedLink(f"udpin:127.0.0.1:{port}")
+    step_times = []
+    original_step = controller.step
+
+    def timed_step(state, sample):
+        t0 = time.perf_counter()
+        cmd = original_step(state, sample)
+        step_times.append(time.perf_counter() - t0)
+        return cmd
+
+    controller.step = timed_step
+
+    def factory(pos, yaw):
+        plan = TakeoffThenTrajectory(hover, pos, yaw, 3.0)
+        return plan, SampledReference(plan, None, start_time_s=0.0)
+
+    options = FlightOptions(duration_s=seconds, arm=True, land_at_end=False, rate_hz=rate_hz)
+    flight = _TimedFlight(link, vehicle, controller, factory, options)
+    flight.cycle = []
+    try:
+        flight.run()
+    finally:
+        link.close()
+        child.terminate()
+        child.wait(10)
+    cycles = flight.cycle[int(rate_hz):]  # after the first second of control
+    latency = sorted((t1 - arrival) * 1e6 for arrival, _, t1 in cycles)
+    total = sorted((t1 - t0) * 1e6 for _, t0, t1 in cycles)
+    control = sorted(t * 1e6 for t in step_times[int(rate_hz):])
+    wall = cycles[-1][2] - cycles[0][2]
+    expected = wall * rate_hz
+    key = f"{int(rate_hz)}hz"
+    return {
+        f"loop_rate_{key}": (len(cycles) - 1) / wall,
+        f"overruns_{key}": max(0, round(expected - (len(cycles) - 1))),
+        f"latency_us_median_{key}": statistics.median(latency),
+        f"latency_us_p99_{key}": latency[int(0.99 * len(latency))],
+        f"decode_us_median_{key}": statistics.median(link.decode_s) * 1e6,  # per message
+        f"control_us_median_{key}": statistics.median(control),
+        f"encode_send_us_median_{key}": statistics.median(link.send_s) * 1e6,
+        f"cycle_us_median_{key}": statistics.median(total),
+    }
+
+
+def bench_link(seconds: float = 6.0) -> dict:
+    figures: dict[str, float] = {}
+    for rate in (250.0, 500.0):
+        figures.update(_measure(rate, seconds))
+    return figures
