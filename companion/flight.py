@@ -65,7 +65,7 @@ class AutopilotInfo:
 
 class Flight:
     def __init__(self, link: CompanionLink, vehicle, controller, reference_factory, options,
-                 on_step=None):
+                 on_step=None, on_status=None):
         self.link = link
         self.vehicle = vehicle
         self.controller = controller
@@ -86,12 +86,26 @@ class Flight:
         self.events: list[str] = []
         self._pending_acks: dict[int, object] = {}
         self._last_attitude_wall = time.monotonic()
+        self.on_status = on_status  # callback(one-line status), about once a second
+        self._last_status, self._status_steps = time.monotonic(), 0
+        self.last_error_m = float("nan")
 
     # --- message pump ---------------------------------------------------------------------
 
     def _say(self, text: str) -> None:
         log.info("%s", text)
         self.events.append(text)
+
+    def _status_if_due(self) -> None:
+        now = time.monotonic()
+        if self.on_status is None or now - self._last_status < 1.0:
+            return
+        steps = self.steps - self._status_steps
+        rate = steps / (now - self._last_status)
+        self._last_status, self._status_steps = now, self.steps
+        mode = self._mode_label()
+        self.on_status(f"{self.phase:8} {mode:20} {'armed' if self.ap.armed else 'disarmed':8}"
+                       f" error {self.last_error_m:6.3f} m  loop {rate:5.0f} Hz")
 
     def _pump(self, timeout_s: float, until=None) -> bool:
         """Process messages (answering each attitude sample) until ``until()`` or timeout."""
@@ -100,6 +114,7 @@ class Flight:
             if self.interrupted and self.phase != "handback":  # the hand-back itself runs on
                 raise KeyboardInterrupt
             self.link.heartbeat_if_due()
+            self._status_if_due()
             for msg in self.link.receive(min(0.05, max(deadline - time.monotonic(), 0.0))):
                 self._dispatch(msg)
             if until is not None and until():
@@ -155,8 +170,11 @@ class Flight:
             self.stop_reason = (f"link lost: no autopilot heartbeat for {limits.link_loss_s:g} s"
                                 "; the autopilot's offboard-loss failsafe takes over")
         elif now - self._last_attitude_wall > STATE_STREAM_TIMEOUT_S:
-            self.stop_reason = (f"the state stream stopped: no attitude sample for "
-                                f"{STATE_STREAM_TIMEOUT_S:g} s")
+            rejected = self.tracker.counters.rejected
+            why = "; rejected: " + ", ".join(f"{k} x{v}" for k, v in rejected.items()) \
+                if rejected else ""
+            self.stop_reason = (f"the state stream stopped: no valid attitude sample for "
+                                f"{STATE_STREAM_TIMEOUT_S:g} s{why}")
 
     def _vehicle_restarted(self) -> None:
         self.tracker.reset_clock()
@@ -167,6 +185,16 @@ class Flight:
 
     def _control_mode_name(self) -> str:
         return "OFFBOARD" if self.ap.kind == "px4" else "GUIDED"
+
+    def _mode_label(self) -> str:
+        c = self.ap.custom_mode
+        if self.ap.kind == "px4":
+            main, sub = (c >> 16) & 0xFF, (c >> 24) & 0xFF
+            names = {3: "Position", 6: "Offboard", 2: "Altitude", 1: "Manual", 7: "Stabilized"}
+            auto = {2: "Takeoff", 3: "Hold", 4: "Mission", 5: "Return", 6: "Land"}
+            return auto.get(sub, f"Auto {sub}") if main == 4 else names.get(main, f"mode {main}")
+        return {4: "GUIDED", 5: "LOITER", 9: "LAND", 20: "GUIDED_NOGPS", 0: "STABILIZE",
+                2: "ALT_HOLD", 6: "RTL"}.get(c, f"mode {c}")
 
     def _in_control_mode(self) -> bool:
         if self.ap.kind == "px4":
@@ -251,8 +279,12 @@ class Flight:
             self._send_attitude(q, cmd.omega_d_frd_rad_s,
                                 self.allocation.thrust_to_normalized(max(cmd.thrust_N, 0.0)))
         self.steps += 1
+        truth = self.plan.derivatives(t_ref)
+        x, tp = state.pos_ned_m, truth.pos_ned_m
+        self.last_error_m = math.sqrt((x[0] - tp[0]) ** 2 + (x[1] - tp[1]) ** 2
+                                      + (x[2] - tp[2]) ** 2)
         if self.on_step is not None:
-            self.on_step(state, sample, cmd, self.plan.derivatives(t_ref), t_ref)
+            self.on_step(state, sample, cmd, truth, t_ref)
 
     # --- the sequence -----------------------------------------------------------------------
 

@@ -77,7 +77,8 @@ class _Metrics:
 
 
 def run_flight(url: str, baud: int, vehicle, gains, trajectory, options: FlightOptions,
-               log_dir: Path, controller_name: str = "paper") -> RunResult:
+               log_dir: Path, controller_name: str = "paper",
+               show_status: bool = True) -> RunResult:
     stamp = time.strftime("%Y%m%d-%H%M%S")
     log_dir.mkdir(parents=True, exist_ok=True)
     tlog_path = log_dir / f"flight-{stamp}.tlog"
@@ -93,7 +94,12 @@ def run_flight(url: str, baud: int, vehicle, gains, trajectory, options: FlightO
                                      options.takeoff_altitude_m)
         return plan, SampledReference(plan, None, start_time_s=0.0)
 
-    flight = Flight(link, vehicle, controller, reference_factory, options, metrics)
+    def status(line: str) -> None:  # the live one-line status, on stderr (stdout: summary)
+        end = "\r" if sys.stderr.isatty() else "\n"
+        print(line, end=end, file=sys.stderr, flush=True)
+
+    flight = Flight(link, vehicle, controller, reference_factory, options, metrics,
+                    status if show_status else None)
     previous = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
 
     def interrupt(signum, frame):

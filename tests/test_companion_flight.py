@@ -217,3 +217,74 @@ def test_sitl_restart_under_the_companion(tmp_path):
     finally:
         stop(proc)
         stop(sitl)
+
+
+class NanProxy:
+    """UDP relay between the SITL and the companion that, once armed, turns the attitude
+    quaternion of every ATTITUDE_QUATERNION into NaN (a corrupted state)."""
+
+    def __init__(self, companion_port: int):
+        import socket
+
+        from pymavlink.dialects.v20 import common
+
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.port = self.sock.getsockname()[1]
+        self.companion = ("127.0.0.1", companion_port)
+        self.vehicle = None
+        self.corrupt = threading.Event()
+        self.halt = threading.Event()
+        self.parser = common.MAVLink(None)
+        self.encoder = common.MAVLink(None, srcSystem=1, srcComponent=1)
+        self.thread = threading.Thread(target=self._run, daemon=True)
+        self.thread.start()
+
+    def _run(self):
+        self.sock.settimeout(0.05)
+        while not self.halt.is_set():
+            try:
+                data, addr = self.sock.recvfrom(65536)
+            except OSError:
+                continue
+            if addr == self.companion:
+                if self.vehicle:
+                    self.sock.sendto(data, self.vehicle)
+                continue
+            self.vehicle = addr
+            if self.corrupt.is_set():
+                msgs = self.parser.parse_buffer(data) or []
+                if msgs and msgs[0].get_type() == "ATTITUDE_QUATERNION":
+                    m = msgs[0]
+                    bad = self.encoder.attitude_quaternion_encode(
+                        m.time_boot_ms, float("nan"), m.q2, m.q3, m.q4, m.rollspeed,
+                        m.pitchspeed, m.yawspeed)
+                    data = bad.pack(self.encoder)
+            self.sock.sendto(data, self.companion)
+
+    def close(self):
+        self.halt.set()
+        self.thread.join(2)
+        self.sock.close()
+
+
+def test_nan_in_the_state_is_never_flown(tmp_path):
+    p_comp, p_gcs = free_udp_port(), free_udp_port()
+    proxy = NanProxy(p_comp)
+    gcs = Client(p_gcs)
+    sitl = start_sitl("--listen", f"udpout:127.0.0.1:{proxy.port}", ports=[p_gcs])
+    proc = companion("--connect", f"udpin:127.0.0.1:{p_comp}", "--arm", "--reference", "hover",
+                     "--duration", "60", tmp_path=tmp_path)
+    try:
+        gcs.recv("LOCAL_POSITION_NED", timeout=20, condition=lambda m: m.z < -1.0)
+        proxy.corrupt.set()
+        code, summary, err = finish(proc, timeout=60)
+        assert code == 0, err
+        assert "non-finite attitude" in summary["end_reason"]
+        # the vehicle ends in the autopilot's hands: offboard lost -> its own failsafe (Hold)
+        gcs.recv("HEARTBEAT", timeout=20, condition=lambda m: m.custom_mode == HOLD)
+    finally:
+        stop(proc)
+        stop(sitl)
+        proxy.close()
+        gcs.close()
