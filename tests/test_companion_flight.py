@@ -288,3 +288,20 @@ def test_nan_in_the_state_is_never_flown(tmp_path):
         stop(sitl)
         proxy.close()
         gcs.close()
+
+
+def test_a_control_rate_the_filters_cannot_integrate_is_refused_before_anything_arms(
+        tmp_path):
+    port = free_udp_port()
+    gcs_port = free_udp_port()
+    gcs = Client(gcs_port)
+    sitl = start_sitl(ports=[port, gcs_port])
+    try:
+        code, _, err = finish(companion("--connect", f"udpin:127.0.0.1:{port}", "--arm",
+                                        "--rate", "1", tmp_path=tmp_path), timeout=60)
+        assert code == 2 and "sub-steps per control period" in err and "raise gamma3" in err
+        hb = gcs.recv("HEARTBEAT", condition=lambda m: m.get_srcSystem() == 1)
+        assert not hb.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED
+    finally:
+        stop(sitl)
+        gcs.close()
