@@ -12,6 +12,7 @@ import threading
 import time
 
 import pytest
+from pymavlink import mavutil
 from sitl_harness import Client, free_udp_port, mav
 
 from companion.gains_file import load_gains
@@ -77,7 +78,13 @@ def test_tracking_over_mavlink_matches_companion_sim(profile, output, reference,
     assert "landed and disarmed" in summary["events"]
     assert summary["min_thrust_cmd_N"] > 0
     assert summary["rms_position_error_m"] <= 1.25 * sim_rms(reference)
-    assert os.path.getsize(summary["tlog"]) > 10000
+    tlog = mavutil.mavlink_connection(summary["tlog"], dialect="common")
+    kinds = set()
+    while (msg := tlog.recv_match()) is not None:  # the tlog reads back with pymavlink
+        kinds.add(msg.get_type())
+    tlog.close()
+    sent = "SET_ACTUATOR_CONTROL_TARGET" if output == "actuator" else "SET_ATTITUDE_TARGET"
+    assert {"HEARTBEAT", "ATTITUDE_QUATERNION", "LOCAL_POSITION_NED", sent} <= kinds
     rows = open(summary["control_log"]).read().splitlines()
     assert len(rows) == summary["control_steps"] + 1
 

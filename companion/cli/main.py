@@ -242,6 +242,13 @@ def _cmd_demo(args) -> int:
     except FlightRefused as exc:
         print(f"companion demo: refused: {exc}", file=sys.stderr)
         return 3
+    from ..plotting import PlotUnavailable, plot_flight
+
+    try:
+        out = result.control_log_path.with_name(result.control_log_path.stem + "_plots")
+        result.summary["plots"] = [str(p) for p in plot_flight(result.control_log_path, out)]
+    except PlotUnavailable as exc:
+        result.summary["plots"] = f"none: {exc}"
     _print_flight(result.summary, args.json)
     return 0
 
