@@ -189,6 +189,9 @@ class VehicleModel:
         mx, my, mz = moment_Nm
         rows = self._allocation_rows
         tops = self._max_thrusts
+        plain = self.rotor_thrusts_for(thrust_N, moment_Nm)
+        if all(0.0 <= t <= top for t, top in zip(plain, tops, strict=True)):
+            return plain  # the common case: nothing saturates
         f = min(max(thrust_N, 0.0), self.max_total_thrust_N)
         base = [a0 * f for a0, _, _, _ in rows]
         # the pure thrust share can exceed a rotor's limit on an asymmetric vehicle
