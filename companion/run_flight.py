@@ -137,7 +137,7 @@ def run_demo(vehicle, gains, trajectory, log_dir: Path, autopilot: str = "px4",
         [sys.executable, "-m", "sitl_model.cli", "--autopilot", autopilot, "--clock",
          "lockstep", "--loop-rate", "250", "--listen", f"udpout:127.0.0.1:{port}",
          "--vehicle", vehicle.source],
-        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        stdout=subprocess.DEVNULL)  # its stderr is the user's: errors stay visible
     try:
         if autopilot == "ardupilot":
             _set_ardupilot_thrust_mode(port)

@@ -28,7 +28,7 @@ def start_sitl(*args, ports=()):
     links = [a for p in ports for a in ("--listen", f"udpout:127.0.0.1:{p}")]
     return subprocess.Popen([PY, "-m", "sitl_model.cli", "--clock", "lockstep",
                              "--loop-rate", "250", *links, *args],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 
 
 def companion(*args, tmp_path):

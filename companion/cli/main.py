@@ -306,16 +306,19 @@ def _cmd_gains_check(args) -> int:
     return 0
 
 
-def _cmd_bench_control(args) -> int:
-    from ..bench import bench_control
-
-    figures = bench_control(args.steps)
-    if args.json:
+def _print_figures(figures: dict, as_json: bool) -> int:
+    if as_json:
         print(json.dumps(figures))
     else:
         for key, value in figures.items():
             print(f"{key:<32} {value:.4g}")
     return 0
+
+
+def _cmd_bench_control(args) -> int:
+    from ..bench import bench_control
+
+    return _print_figures(bench_control(args.steps), args.json)
 
 
 def _vehicle_limits(vehicle_name: str) -> dict:
@@ -344,13 +347,7 @@ def _cmd_plot(args) -> int:
 def _cmd_bench_link(args) -> int:
     from ..bench_link import bench_link
 
-    figures = bench_link(args.seconds)
-    if args.json:
-        print(json.dumps(figures))
-    else:
-        for key, value in figures.items():
-            print(f"{key:<32} {value:.4g}")
-    return 0
+    return _print_figures(bench_link(args.seconds), args.json)
 
 
 def main(argv: list[str] | None = None) -> int:
