@@ -51,6 +51,8 @@ class FlightOptions:
     rate_hz: float = 250.0
     target_system: int = 1
     limits: WatchdogLimits = field(default_factory=WatchdogLimits)
+    anchor_to_vehicle: bool = True  # replays: move the log's start above the vehicle
+    match_heading: bool = False  # replays: turn the log onto the vehicle's heading
 
 
 @dataclass
@@ -261,6 +263,10 @@ class Flight:
             return
         if t_ref > self.plan.takeoff_s + self.options.duration_s:
             self.stop_reason = "reference ended"
+            return
+        ended = getattr(self.plan.trajectory, "ended", None)
+        if ended is not None and ended(t_ref - self.plan.takeoff_s):
+            self.stop_reason = "reference ended (end of the replayed log)"
             return
         sample = self.reference.sample(t_ref)
         try:

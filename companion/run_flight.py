@@ -21,6 +21,8 @@ from .flight import Flight, FlightOptions, FlightRefused
 from .mavlink_link import CompanionLink
 from .reference import SampledReference
 from .reference.flight_plan import TakeoffThenTrajectory
+from .reference.replay import ReplayTrajectory
+from .reference.sources import PlanSource
 from .sim import SETTLE_TIME_S, build_controller
 
 log = logging.getLogger(__name__)
@@ -90,6 +92,13 @@ def run_flight(url: str, baud: int, vehicle, gains, trajectory, options: FlightO
     metrics = _Metrics(writer, options.takeoff_s, controller)
 
     def reference_factory(pos, yaw):
+        if isinstance(trajectory, ReplayTrajectory):
+            replay = trajectory.with_options(heading_rad=yaw) if options.match_heading \
+                else trajectory
+            plan = TakeoffThenTrajectory(replay, pos, yaw, options.takeoff_s,
+                                         options.takeoff_altitude_m,
+                                         anchor=options.anchor_to_vehicle)
+            return plan, PlanSource(plan, replay)
         plan = TakeoffThenTrajectory(trajectory, pos, yaw, options.takeoff_s,
                                      options.takeoff_altitude_m)
         return plan, SampledReference(plan, None, start_time_s=0.0)

@@ -23,7 +23,8 @@ from .control.thrust import ThrustLaw
 from .control.types import ReferenceSample
 from .control_log import ControlLogWriter
 from .gains_file import GainSet
-from .reference import SampledReference, Trajectory
+from .reference import Trajectory
+from .reference.sources import reference_source
 
 CONTROLLERS = ("paper", "lee-exact", "lee-fd", "lee-fd-lpf", "lee-kf")
 _LEE_SOURCES = {"lee-exact": "exact", "lee-fd": "fd", "lee-fd-lpf": "fd-lpf", "lee-kf": "kf"}
@@ -82,9 +83,10 @@ def run_simulation(vehicle, gains: GainSet, trajectory: Trajectory, config: SimC
     controller = build_controller(config.controller, vehicle, gains, trajectory,
                                   config.thrust_law, dt)
     rng = np.random.default_rng(config.seed)
-    reference = SampledReference(
-        trajectory, config.reference_rate_hz, noise_m=config.reference_noise_m,
-        jitter_fraction=config.reference_jitter, rng=rng, start_time_s=0.0)
+    # a replayed log keeps its own timing and noise; a built-in is sampled as configured
+    reference = reference_source(trajectory, config.reference_rate_hz,
+                                 noise_m=config.reference_noise_m,
+                                 jitter_fraction=config.reference_jitter, rng=rng)
 
     # The vehicle starts on the reference, moving with it (as tracking studies start), level
     # but for the requested attitude error, at hover thrust.
@@ -123,7 +125,7 @@ def run_simulation(vehicle, gains: GainSet, trajectory: Trajectory, config: SimC
             except (TimeStepError, ValueError, ZeroDivisionError, OverflowError) as exc:
                 diverged, reason = True, f"controller failed at t = {t:.3f} s: {exc}"
                 break
-            truth = reference.truth(t)
+            truth = trajectory.derivatives(t)
             tp = truth.pos_ned_m
             x = state.pos_ned_m
             e = math.sqrt((x[0] - tp[0]) ** 2 + (x[1] - tp[1]) ** 2 + (x[2] - tp[2]) ** 2)

@@ -91,6 +91,7 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     sim.add_argument("--log", type=Path, default=None, metavar="FILE",
                      help="write the per-step control log (CSV) to FILE")
+    _replay_arguments(sim)
     sim.set_defaults(handler=_cmd_sim)
 
     gains = sub.add_parser("gains", help="gains tools", description="Gains tools.")
@@ -179,6 +180,66 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _window(text: str) -> tuple[float | None, float | None]:
+    try:
+        start, end = (float(v) if v.strip() else None for v in text.split(":"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected START:END in seconds, either may be "
+                                         f"empty, got {text!r}") from None
+    return start, end
+
+
+def _replay_arguments(p) -> None:
+    g = p.add_argument_group("replaying a pose log (--reference FILE.csv|.ulg|.tlog|.bin)")
+    g.add_argument("--window", type=_window, default=(None, None), metavar="START:END",
+                   help="the part of the log to replay, seconds from its start")
+    g.add_argument("--speed-factor", type=_positive(), default=1.0, metavar="N",
+                   help="replay N times faster (default 1)")
+    g.add_argument("--anchor", default="vehicle", metavar="vehicle|log|N,E,D",
+                   help="vehicle: the log's first point goes above the vehicle (default); "
+                        "log: fly the logged positions; N,E,D: move the first point there")
+    g.add_argument("--match-heading", action="store_true",
+                   help="turn the log so its first heading is the vehicle's")
+    g.add_argument("--standoff", type=_parse_vec3, default=(0.0, 0.0, 0.0), metavar="F,R,D",
+                   help="offset in the target's heading frame, m (e.g. -2,0,0: 2 m behind)")
+    g.add_argument("--altitude", type=_positive(), default=None, metavar="M",
+                   help="fly at this height instead of the logged one")
+    g.add_argument("--loop", action="store_true", help="replay the log again and again")
+    g.add_argument("--max-gap", type=_positive(), default=1.0, metavar="S",
+                   help="refuse a log with a gap longer than this (default 1 s)")
+    g.add_argument("--columns", default=None, metavar="MAP",
+                   help="CSV header mapping, e.g. time=t,north=x,east=y,down=z,yaw=psi")
+    g.add_argument("--topic", default=None, help="ULog topic (default vehicle_local_position)")
+    g.add_argument("--instance", type=int, default=None, help="ULog topic instance")
+    g.add_argument("--message", default=None,
+                   help="tlog / .bin position message (default: the first available)")
+    g.add_argument("--system", type=int, default=None, help="tlog source system id")
+    g.add_argument("--component", type=int, default=None, help="tlog source component id")
+
+
+def _load_reference_arg(args):
+    from ..reference.replay import ReplayOptions
+    from ..reference.sources import is_log, load_reference
+
+    if not is_log(args.reference):
+        return load_reference(args.reference, seed=getattr(args, "seed", None))
+    start = None
+    if args.anchor not in ("vehicle", "log"):
+        start = _parse_vec3(args.anchor)
+    replay = ReplayOptions(window_s=args.window, speed=args.speed_factor,
+                           standoff_frd_m=args.standoff, altitude_m=args.altitude,
+                           start_ned_m=start, loop=args.loop)
+    reader = {}
+    if args.columns:
+        from ..reference.read_csv import parse_column_mapping
+
+        reader["columns"] = parse_column_mapping(args.columns)
+    for name in ("topic", "instance", "message", "system", "component"):
+        if getattr(args, name) is not None:
+            reader[name] = getattr(args, name)
+    return load_reference(args.reference, replay=replay, max_gap_s=args.max_gap, **reader)
+
+
 def _flight_arguments(p) -> None:
     p.add_argument("--vehicle", default="f450", help="vehicle name or file (default f450)")
     p.add_argument("--gains", default=None, help="gains name or file (default: the vehicle's)")
@@ -192,6 +253,7 @@ def _flight_arguments(p) -> None:
     p.add_argument("--log-dir", type=Path, default=Path("runs"), metavar="DIR",
                    help="where the .tlog and the control log go (default runs/)")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    _replay_arguments(p)
 
 
 def _print_flight(summary: dict, as_json: bool) -> None:
@@ -210,15 +272,16 @@ def _print_flight(summary: dict, as_json: bool) -> None:
 
 def _cmd_run(args) -> int:
     from ..flight import FlightOptions, FlightRefused
-    from ..reference import load_trajectory
     from ..run_flight import run_flight
 
     vehicle, gains = _load_common(args.vehicle, args.gains)
-    trajectory = load_trajectory(args.reference)
+    trajectory = _load_reference_arg(args)
     options = FlightOptions(output=args.output, duration_s=args.duration, arm=args.arm,
                             land_at_end=args.land_at_end, rate_hz=args.rate,
                             target_system=args.target_system,
-                            takeoff_altitude_m=args.takeoff_altitude)
+                            takeoff_altitude_m=args.takeoff_altitude,
+                            anchor_to_vehicle=args.anchor == "vehicle",
+                            match_heading=args.match_heading)
     try:
         result = run_flight(args.connect, args.baud, vehicle, gains, trajectory, options,
                             args.log_dir)
@@ -231,11 +294,10 @@ def _cmd_run(args) -> int:
 
 def _cmd_demo(args) -> int:
     from ..flight import FlightRefused
-    from ..reference import load_trajectory
     from ..run_flight import run_demo
 
     vehicle, gains = _load_common(args.vehicle, args.gains)
-    trajectory = load_trajectory(args.reference)
+    trajectory = _load_reference_arg(args)
     try:
         result = run_demo(vehicle, gains, trajectory, args.log_dir, args.autopilot,
                           args.duration, args.output)
@@ -265,11 +327,10 @@ def _load_common(vehicle_name: str, gains_name: str | None):
 
 def _cmd_sim(args) -> int:
     from ..control.thrust import ThrustLaw
-    from ..reference import load_trajectory
     from ..sim import SimConfig, run_simulation
 
     vehicle, gains = _load_common(args.vehicle, args.gains)
-    trajectory = load_trajectory(args.reference, seed=args.seed)
+    trajectory = _load_reference_arg(args)
     config = SimConfig(
         controller=args.controller,
         thrust_law=ThrustLaw(args.thrust_law) if args.thrust_law else None,

@@ -1,5 +1,5 @@
 """A flight's reference: a smooth takeoff to the trajectory's start, then the trajectory,
-anchored where the vehicle is.
+anchored where the vehicle is (or, with ``anchor=False``, flown where it is).
 
 The trajectory is moved so that its start lies above the vehicle's position (its altitude
 kept, or set by ``takeoff_altitude_m``); a quintic blend (zero velocity and acceleration at
@@ -26,7 +26,8 @@ class TakeoffThenTrajectory:
     """Implements the Trajectory protocol of ``companion.reference``."""
 
     def __init__(self, trajectory, vehicle_pos_ned_m: Vec3, vehicle_yaw_rad: float,
-                 takeoff_s: float, takeoff_altitude_m: float | None = None):
+                 takeoff_s: float, takeoff_altitude_m: float | None = None,
+                 anchor: bool = True):
         if not takeoff_s > 0:
             raise ValueError(f"takeoff time must be positive, got {takeoff_s}")
         self.trajectory = trajectory
@@ -34,9 +35,12 @@ class TakeoffThenTrajectory:
         (sx, sy, sz), s_yaw = trajectory.start_pose()
         x0, y0, z0 = vehicle_pos_ned_m
         target_z = z0 - takeoff_altitude_m if takeoff_altitude_m is not None else sz
-        self.offset = (x0 - sx, y0 - sy, target_z - sz)
+        if anchor:  # the trajectory's start moved above the vehicle
+            self.offset = (x0 - sx, y0 - sy, target_z - sz)
+        else:  # flown where it is: the takeoff goes to its start
+            self.offset = (0.0, 0.0, 0.0)
         self.start = (x0, y0, z0)
-        self.target = (x0, y0, target_z)
+        self.target = (sx + self.offset[0], sy + self.offset[1], sz + self.offset[2])
         # the nearest equivalent of the trajectory's start heading to the vehicle's heading
         self.yaw0 = vehicle_yaw_rad
         self.yaw1 = vehicle_yaw_rad + math.remainder(s_yaw - vehicle_yaw_rad, 2 * math.pi)

@@ -1,0 +1,65 @@
+"""One way in for every reference a command line names: a built-in trajectory, a trajectory
+YAML file, or a pose log to replay (.csv, .ulg, .tlog, .bin)."""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+from .replay import ReplayOptions, ReplaySource, ReplayTrajectory
+from .sampler import SampledReference
+from .trajectories import load_trajectory
+
+log = logging.getLogger(__name__)
+
+LOG_SUFFIXES = (".csv", ".ulg", ".tlog", ".bin")
+
+
+def is_log(name_or_path: str) -> bool:
+    return Path(name_or_path).suffix.lower() in LOG_SUFFIXES
+
+
+def load_reference(name_or_path: str, seed: int | None = None,
+                   replay: ReplayOptions | None = None, max_gap_s: float = 1.0,
+                   **reader_options):
+    """A Trajectory (built-in or YAML) or a ReplayTrajectory (pose log), with the log's
+    warnings logged (and kept on ``.warnings``)."""
+    if not is_log(name_or_path):
+        return load_trajectory(name_or_path, seed=seed)
+    from .pose_log import check_pose_log
+    from .read_log import read_pose_log
+
+    poses, check = check_pose_log(read_pose_log(name_or_path, **reader_options), max_gap_s)
+    trajectory = ReplayTrajectory(poses, replay or ReplayOptions())
+    trajectory.warnings = check.warnings
+    for text in check.warnings:
+        log.warning("%s", text)
+    if trajectory.options.loop and trajectory.loop_jump_m > 0.5:
+        text = (f"{name_or_path}: looping jumps {trajectory.loop_jump_m:.2f} m from the end "
+                "back to the start")
+        trajectory.warnings.append(text)
+        log.warning("%s", text)
+    return trajectory
+
+
+def reference_source(trajectory, rate_hz=None, **sampler_options):
+    """How the controller receives ``trajectory``: a replay with its log's own timing, a
+    built-in sampled at ``rate_hz`` (None: every control step)."""
+    if isinstance(trajectory, ReplayTrajectory):
+        return ReplaySource(trajectory)
+    return SampledReference(trajectory, rate_hz, start_time_s=0.0, **sampler_options)
+
+
+class PlanSource:
+    """The takeoff blend sampled at every step, then a replay's own samples, shifted to where
+    the plan anchored it (a ReferenceSource)."""
+
+    def __init__(self, plan, replay: ReplayTrajectory):
+        self.plan = plan
+        self.takeoff = SampledReference(plan, None, start_time_s=0.0)
+        self.replay = ReplaySource(replay, plan.offset, plan.takeoff_s)
+
+    def sample(self, t_s: float):
+        if t_s < self.plan.takeoff_s:
+            return self.takeoff.sample(t_s)
+        return self.replay.sample(t_s)
