@@ -23,6 +23,7 @@ from pymavlink.dialects.v20 import common as mav
 
 from .allocation import ActuatorAllocation
 from .control import so3
+from .control.types import ReferenceSample
 from .mavlink_link import CompanionLink
 from .state_ingest import StateTracker
 from .watchdogs import WatchdogLimits, check_command, check_state
@@ -88,6 +89,7 @@ class Flight:
         self.events: list[str] = []
         self._pending_acks: dict[int, object] = {}
         self._last_attitude_wall = time.monotonic()
+        self.skipped_samples = 0
         self.on_status = on_status  # callback(one-line status), about once a second
         self._last_status, self._status_steps = time.monotonic(), 0
         self.last_error_m = float("nan")
@@ -117,8 +119,15 @@ class Flight:
                 raise KeyboardInterrupt
             self.link.heartbeat_if_due()
             self._status_if_due()
-            for msg in self.link.receive(min(0.05, max(deadline - time.monotonic(), 0.0))):
-                self._dispatch(msg)
+            batch = self.link.receive(min(0.05, max(deadline - time.monotonic(), 0.0)))
+            # control runs on the newest attitude sample only: older ones in the same batch
+            # are stale by the time they are read (a busy computer); they still update the
+            # state, and are counted
+            attitude = [i for i, m in enumerate(batch) if m.get_type() == "ATTITUDE_QUATERNION"]
+            newest = attitude[-1] if attitude else -1
+            self.skipped_samples += max(len(attitude) - 1, 0)
+            for i, msg in enumerate(batch):
+                self._dispatch(msg, control=i == newest)
             if until is not None and until():
                 return True
             if self.phase == "control" and not self.stop_reason:
@@ -127,7 +136,7 @@ class Flight:
                 return False
         return until is None
 
-    def _dispatch(self, msg) -> None:
+    def _dispatch(self, msg, control: bool = True) -> None:
         kind = msg.get_type()
         if msg.get_srcSystem() != self.options.target_system:
             return
@@ -138,7 +147,8 @@ class Flight:
                 self._vehicle_restarted()
             elif self.tracker.attitude_quaternion(msg):
                 self._last_attitude_wall = time.monotonic()
-                self._on_attitude()
+                if control:
+                    self._on_attitude()
         elif kind == "LOCAL_POSITION_NED":
             self.tracker.local_position(msg)
         elif kind == "EXTENDED_SYS_STATE":
@@ -257,7 +267,8 @@ class Flight:
     def _control_step(self) -> None:
         state = self.tracker.state()
         t_ref = state.t_s - self.t_control_start
-        why = check_state(self.options.limits, state, self.tracker.pos_t_s, state.t_s)
+        why = check_state(self.options.limits, state, self.tracker.pos_t_s,
+                          max(state.t_s, self.tracker.pos_t_s))
         if why:
             self.stop_reason = f"watchdog: {why}"
             return
@@ -269,6 +280,9 @@ class Flight:
             self.stop_reason = "reference ended (end of the replayed log)"
             return
         sample = self.reference.sample(t_ref)
+        # the reference runs on plan time; the controller's clock is the vehicle's
+        sample = ReferenceSample(sample.t_s + self.t_control_start, sample.pos_ned_m,
+                                 sample.yaw_rad, sample.is_new)
         try:
             cmd = self.controller.step(state, sample)
         except ValueError as exc:

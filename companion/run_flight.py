@@ -21,8 +21,9 @@ from .flight import Flight, FlightOptions, FlightRefused
 from .mavlink_link import CompanionLink
 from .reference import SampledReference
 from .reference.flight_plan import TakeoffThenTrajectory
+from .reference.live_target import LiveTarget
 from .reference.replay import ReplayTrajectory
-from .reference.sources import PlanSource
+from .reference.sources import LivePlanSource, PlanSource
 from .sim import SETTLE_TIME_S, build_controller
 
 log = logging.getLogger(__name__)
@@ -92,6 +93,11 @@ def run_flight(url: str, baud: int, vehicle, gains, trajectory, options: FlightO
     metrics = _Metrics(writer, options.takeoff_s, controller)
 
     def reference_factory(pos, yaw):
+        if isinstance(trajectory, LiveTarget):
+            plan = TakeoffThenTrajectory(trajectory, pos, yaw, options.takeoff_s,
+                                         options.takeoff_altitude_m,
+                                         anchor=options.anchor_to_vehicle)
+            return plan, LivePlanSource(plan, trajectory)
         if isinstance(trajectory, ReplayTrajectory):
             replay = trajectory.with_options(heading_rad=yaw) if options.match_heading \
                 else trajectory
@@ -127,7 +133,8 @@ def run_flight(url: str, baud: int, vehicle, gains, trajectory, options: FlightO
     summary = {"autopilot": flight.ap.kind, "autopilot_version": ".".join(
         map(str, flight.ap.version)), "output": flight.output, "end_reason": reason,
         **metrics.summary(controller), "wall_time_s": time.perf_counter() - wall0,
-        "diverged": reason.startswith("watchdog"), "tlog": str(tlog_path),
+        "diverged": reason.startswith("watchdog"), "skipped_samples": flight.skipped_samples,
+        "tlog": str(tlog_path),
         "control_log": str(control_path), "events": flight.events}
     return RunResult(summary, tlog_path, control_path)
 

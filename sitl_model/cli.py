@@ -52,6 +52,8 @@ def build_parser() -> argparse.ArgumentParser:
                         help="true inertia / vehicle-file inertia")
     parser.add_argument("--no-motor-lag", action="store_true", help="motors respond at once")
     parser.add_argument("--seed", type=int, default=0, help="seed of noise and gusts")
+    parser.add_argument("--system-id", type=int, default=1, metavar="N",
+                        help="MAVLink system id (default 1; give each vehicle its own)")
     parser.add_argument("--params", default=None, metavar="FILE",
                         help="YAML file of autopilot parameters (NAME: value)")
     parser.add_argument("--duration", type=float, default=None, metavar="S",
@@ -126,8 +128,10 @@ def _build(args):
                         loop_rate_hz=args.loop_rate, physics_rate_hz=args.physics_rate,
                         lockstep_timeout_s=args.lockstep_timeout_ms / 1000.0,
                         sensor_model=sensor, wind=wind, motor_lag=not args.no_motor_lag,
-                        latency_s=args.latency_ms / 1000.0)
-    links = LinkSet(args.listen or DEFAULT_LINKS, args.baud)
+                        latency_s=args.latency_ms / 1000.0, system_id=args.system_id)
+    if not 1 <= args.system_id <= 254:
+        raise ValueError(f"--system-id must be in 1..254, got {args.system_id}")
+    links = LinkSet(args.listen or DEFAULT_LINKS, args.baud, args.system_id)
     sim = SitlVehicle(vehicle, links, config, true_vehicle)
     if args.params:
         sim.autopilot.params.load_file(args.params)

@@ -35,11 +35,11 @@ class LinkError(OSError):
 class Link:
     """One MAVLink connection of the vehicle."""
 
-    def __init__(self, url: str, baud: int = 921600):
+    def __init__(self, url: str, baud: int = 921600, system_id: int = SYSTEM_ID):
         self.url = url
         try:
             self.conn = mavutil.mavlink_connection(
-                url, baud=baud, source_system=SYSTEM_ID, source_component=COMPONENT_ID,
+                url, baud=baud, source_system=system_id, source_component=COMPONENT_ID,
                 dialect="common", autoreconnect=True)
         except Exception as exc:  # pymavlink raises many types; name the URL
             raise LinkError(f"cannot open link {url!r}: {exc}") from None
@@ -90,8 +90,8 @@ class Link:
 class LinkSet:
     """All links of one vehicle."""
 
-    def __init__(self, urls, baud: int = 921600):
-        self.links = [Link(u, baud) for u in urls]
+    def __init__(self, urls, baud: int = 921600, system_id: int = SYSTEM_ID):
+        self.links = [Link(u, baud, system_id) for u in urls]
 
     def wait(self, timeout_s: float) -> bool:
         """Block until some link has data or ``timeout_s`` passes; True if data is there."""

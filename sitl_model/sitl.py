@@ -54,6 +54,7 @@ class SitlConfig:
     latency_s: float = 0.0  # transport latency of everything the vehicle sends
     wind: object | None = None  # callable t -> wind NED
     motor_lag: bool = True
+    system_id: int = 1
 
 
 class SitlVehicle:
@@ -71,8 +72,8 @@ class SitlVehicle:
                                    VERSIONS[config.profile])
         from pymavlink.dialects.v20.common import MAVLink
 
-        self.enc = MAVLink(None, srcSystem=1, srcComponent=1)
-        self.handler = MavlinkHandler(self.autopilot, self.enc)
+        self.enc = MAVLink(None, srcSystem=config.system_id, srcComponent=1)
+        self.handler = MavlinkHandler(self.autopilot, self.enc, system_id=config.system_id)
         self.handler.on_set_interval = self._set_interval
         self.handler.on_request_message = self._request_message
         self.schedules = {id(link): Schedule(self.tick_s) for link in links.links}

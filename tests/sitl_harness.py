@@ -55,9 +55,9 @@ class Client:
         self.drain()
         return self.recv(types, timeout, condition)
 
-    def command(self, command: int, *params, timeout: float = 5.0):
+    def command(self, command: int, *params, timeout: float = 5.0, target: int = 1):
         p = list(params) + [0.0] * (7 - len(params))
-        self.mav.command_long_send(1, 1, command, 0, *p)
+        self.mav.command_long_send(target, 1, command, 0, *p)
         return self.recv("COMMAND_ACK", timeout, lambda m: m.command == command)
 
     def collect(self, types, seconds: float) -> list:

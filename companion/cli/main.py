@@ -221,7 +221,8 @@ def _load_reference_arg(args):
     from ..reference.replay import ReplayOptions
     from ..reference.sources import is_log, load_reference
 
-    if not is_log(args.reference):
+    live = args.reference.startswith("live:")
+    if not live and not is_log(args.reference):
         return load_reference(args.reference, seed=getattr(args, "seed", None))
     start = None
     if args.anchor not in ("vehicle", "log"):
@@ -229,6 +230,12 @@ def _load_reference_arg(args):
     replay = ReplayOptions(window_s=args.window, speed=args.speed_factor,
                            standoff_frd_m=args.standoff, altitude_m=args.altitude,
                            start_ned_m=start, loop=args.loop)
+    if live:
+        from ..reference.live_target import LiveTarget
+        from ..reference.sources import parse_live
+
+        url, system = parse_live(args.reference)
+        return LiveTarget(url, system, replay)
     reader = {}
     if args.columns:
         from ..reference.read_csv import parse_column_mapping
@@ -244,7 +251,9 @@ def _flight_arguments(p) -> None:
     p.add_argument("--vehicle", default="f450", help="vehicle name or file (default f450)")
     p.add_argument("--gains", default=None, help="gains name or file (default: the vehicle's)")
     p.add_argument("--reference", default="figure8",
-                   help="built-in trajectory name or trajectory file (default figure8)")
+                   help="built-in trajectory name, trajectory file, pose log to replay (.csv, "
+                        ".ulg, .tlog, .bin), or live:URL@SYSID to follow another vehicle "
+                        "(default figure8)")
     p.add_argument("--duration", type=_positive(), default=16.0, metavar="S",
                    help="seconds of tracking after the takeoff (default 16)")
     p.add_argument("--takeoff-altitude", type=_positive(), default=None, metavar="M",

@@ -4,6 +4,7 @@ YAML file, or a pose log to replay (.csv, .ulg, .tlog, .bin)."""
 from __future__ import annotations
 
 import logging
+import math
 from pathlib import Path
 
 from .replay import ReplayOptions, ReplaySource, ReplayTrajectory
@@ -63,3 +64,40 @@ class PlanSource:
         if t_s < self.plan.takeoff_s:
             return self.takeoff.sample(t_s)
         return self.replay.sample(t_s)
+
+
+class LivePlanSource:
+    """A takeoff that blends from the vehicle's start to wherever the live target is now
+    (so it ends exactly on the target, which has moved meanwhile), then the target's poses as
+    they arrive (ReferenceSource)."""
+
+    def __init__(self, plan, target):
+        self.plan = plan
+        self.target = target
+        self._last_t: float | None = None
+
+    def sample(self, t_s: float):
+        from ..control.types import ReferenceSample
+        from .flight_plan import _quintic
+
+        live = self.target.sample(t_s, self.plan.offset)
+        if t_s >= self.plan.takeoff_s:
+            return live
+        a = _quintic(max(t_s, 0.0) / self.plan.takeoff_s)[0]
+        p0, yaw0 = self.plan.start, self.plan.yaw0
+        p = live.pos_ned_m
+        yaw = yaw0 + a * math.remainder(live.yaw_rad - yaw0, 2 * math.pi)
+        is_new = self._last_t != t_s
+        self._last_t = t_s
+        return ReferenceSample(t_s, (p0[0] + a * (p[0] - p0[0]), p0[1] + a * (p[1] - p0[1]),
+                                     p0[2] + a * (p[2] - p0[2])), yaw, is_new)
+
+
+def parse_live(spec: str) -> tuple[str, int]:
+    """``live:URL@SYSID`` -> (URL, SYSID)."""
+    body = spec[len("live:"):]
+    url, sep, sysid = body.rpartition("@")
+    if not sep or not url or not sysid.isdigit():
+        raise ValueError(f"expected live:URL@SYSTEM_ID (e.g. live:udpin:0.0.0.0:14600@2), "
+                         f"got {spec!r}")
+    return url, int(sysid)
