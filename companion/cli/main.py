@@ -144,6 +144,27 @@ def build_parser() -> argparse.ArgumentParser:
                       help="setpoint kind (default: by the autopilot, as for run)")
     demo.set_defaults(handler=_cmd_demo)
 
+    ref = sub.add_parser("reference", help="reference tools", description="Reference tools.")
+    ref_sub = ref.add_subparsers(dest="reference_command", required=True, metavar="ACTION")
+    inspect = ref_sub.add_parser(
+        "inspect", help="check a reference before flying it",
+        description="Duration, sample rate and jitter, gaps, noise, the paper's Assumption 1 "
+                    "bounds estimated from the samples, whether the vehicle can follow it, and "
+                    "the projection bound and filter constants suggested for it.")
+    inspect.add_argument("source", help="built-in trajectory, trajectory YAML, or a pose log "
+                                        "(.csv, .ulg, .tlog, .bin)")
+    inspect.add_argument("--vehicle", default="f450", help="vehicle to check against")
+    inspect.add_argument("--plot", type=Path, default=None, metavar="DIR",
+                         help="also draw the reference into DIR (needs matplotlib)")
+    inspect.add_argument("--json", action="store_true", help="print the result as JSON")
+    inspect.add_argument("--columns", default=None, metavar="MAP", help="CSV header mapping")
+    inspect.add_argument("--topic", default=None, help="ULog topic")
+    inspect.add_argument("--instance", type=int, default=None, help="ULog topic instance")
+    inspect.add_argument("--message", default=None, help="tlog / .bin position message")
+    inspect.add_argument("--system", type=int, default=None, help="tlog source system id")
+    inspect.add_argument("--component", type=int, default=None, help="tlog component id")
+    inspect.set_defaults(handler=_cmd_reference_inspect)
+
     bench = sub.add_parser("bench", help="benchmarks (print figures; not tests)",
                            description="Benchmarks.")
     bench_sub = bench.add_subparsers(dest="bench_command", required=True, metavar="WHAT")
@@ -277,6 +298,27 @@ def _print_flight(summary: dict, as_json: bool) -> None:
             continue
         shown = f"{value:.6g}" if isinstance(value, float) else str(value)
         print(f"{key:<{width}}  {shown}")
+
+
+def _cmd_reference_inspect(args) -> int:
+    from ..reference.inspect import format_inspection, inspect_source
+
+    reader = {}
+    if args.columns:
+        from ..reference.read_csv import parse_column_mapping
+
+        reader["columns"] = parse_column_mapping(args.columns)
+    for name in ("topic", "instance", "message", "system", "component"):
+        if getattr(args, name) is not None:
+            reader[name] = getattr(args, name)
+    result, plots = inspect_source(args.source, args.vehicle, args.plot, **reader)
+    if args.json:
+        print(json.dumps({**result, "plots": [str(p) for p in plots]}))
+    else:
+        print(format_inspection(result))
+        for path in plots:
+            print(path)
+    return 0
 
 
 def _cmd_run(args) -> int:
