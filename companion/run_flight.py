@@ -146,13 +146,16 @@ def free_udp_port() -> int:
 
 
 def run_demo(vehicle, gains, trajectory, log_dir: Path, autopilot: str = "px4",
-             duration_s: float = 16.0, output: str = "auto") -> RunResult:
-    """Fly the trajectory on a built-in SITL started in a child process (lockstep)."""
+             duration_s: float = 16.0, output: str = "auto",
+             sitl_ulog: Path | None = None) -> RunResult:
+    """Fly the trajectory on a built-in SITL started in a child process (lockstep);
+    ``sitl_ulog``: the SITL also records the flight as a ULog there."""
     port = free_udp_port()
+    extra = ["--ulog", str(sitl_ulog)] if sitl_ulog else []
     child = subprocess.Popen(
         [sys.executable, "-m", "sitl_model.cli", "--autopilot", autopilot, "--clock",
          "lockstep", "--loop-rate", "250", "--listen", f"udpout:127.0.0.1:{port}",
-         "--vehicle", vehicle.source],
+         "--vehicle", vehicle.source, *extra],
         stdout=subprocess.DEVNULL)  # its stderr is the user's: errors stay visible
     try:
         if autopilot == "ardupilot":

@@ -56,6 +56,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help="MAVLink system id (default 1; give each vehicle its own)")
     parser.add_argument("--params", default=None, metavar="FILE",
                         help="YAML file of autopilot parameters (NAME: value)")
+    parser.add_argument("--ulog", default=None, metavar="FILE",
+                        help="record the flight as a ULog (vehicle_local_position and "
+                             "vehicle_attitude at 50 Hz), written when the vehicle stops")
     parser.add_argument("--duration", type=float, default=None, metavar="S",
                         help="stop after S seconds of simulated time (default: run until "
                              "Ctrl-C or SIGTERM)")
@@ -91,7 +94,9 @@ def main(argv: list[str] | None = None) -> int:
         vehicle_sim.run(args.duration if args.duration is not None else float("inf"))
     finally:
         vehicle_sim.links.close()
-    print(f"sitl-vehicle: stopped at t = {vehicle_sim.t_s:.3f} s", flush=True)
+        written = vehicle_sim.write_ulog()
+    print(f"sitl-vehicle: stopped at t = {vehicle_sim.t_s:.3f} s"
+          + (f", flight recorded in {written}" if written else ""), flush=True)
     return 0
 
 
@@ -128,7 +133,8 @@ def _build(args):
                         loop_rate_hz=args.loop_rate, physics_rate_hz=args.physics_rate,
                         lockstep_timeout_s=args.lockstep_timeout_ms / 1000.0,
                         sensor_model=sensor, wind=wind, motor_lag=not args.no_motor_lag,
-                        latency_s=args.latency_ms / 1000.0, system_id=args.system_id)
+                        latency_s=args.latency_ms / 1000.0, system_id=args.system_id,
+                        ulog_path=args.ulog)
     if not 1 <= args.system_id <= 254:
         raise ValueError(f"--system-id must be in 1..254, got {args.system_id}")
     links = LinkSet(args.listen or DEFAULT_LINKS, args.baud, args.system_id)

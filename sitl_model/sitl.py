@@ -35,6 +35,7 @@ from .telemetry import Battery, Schedule, state_messages, time_boot_ms
 
 log = logging.getLogger(__name__)
 
+ULOG_RATE_HZ = 50.0  # vehicle_local_position / vehicle_attitude in the recorded ULog
 VERSIONS = {Profile.PX4: (1, 13, 3), Profile.ARDUPILOT: (4, 5, 7)}
 _STATE_IDS = frozenset((mav.MAVLINK_MSG_ID_ATTITUDE, mav.MAVLINK_MSG_ID_ATTITUDE_QUATERNION,
                         mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED, mav.MAVLINK_MSG_ID_ODOMETRY,
@@ -55,6 +56,7 @@ class SitlConfig:
     wind: object | None = None  # callable t -> wind NED
     motor_lag: bool = True
     system_id: int = 1
+    ulog_path: object | None = None  # record the flight as a PX4-like ULog (50 Hz)
 
 
 class SitlVehicle:
@@ -87,6 +89,8 @@ class SitlVehicle:
         self.last_handler_error = ""
         self._published_state = None
         self._text_id = 0
+        self._ulog_samples: list = []  # (t, pos, yaw) recorded for the ULog
+        self._ulog_every = max(1, round(config.loop_rate_hz / ULOG_RATE_HZ))
         self._delayed = LatencyLine(config.latency_s) if config.latency_s > 0 else None
 
     @property
@@ -248,6 +252,10 @@ class SitlVehicle:
                 if self.links.wait(min(remaining, 0.05)):  # short slices: stop() is prompt
                     got = self._receive()
         dt = self.tick_s
+        if self.config.ulog_path is not None and self.tick % self._ulog_every == 0:
+            p = self.physics
+            self._ulog_samples.append((self.t_s, p.pos_ned_m,
+                                       so3.rotation_to_euler(p.R_body_to_ned)[2]))
         self.autopilot.update(self.t_s, dt)
         self.physics.advance(dt)
         self.battery.update(dt, self.physics.rotor_wrench()[0])
@@ -277,6 +285,20 @@ class SitlVehicle:
 
     def stop(self) -> None:
         self.stopped = True
+
+    def write_ulog(self) -> str | None:
+        """Write the recorded flight (vehicle_local_position and vehicle_attitude at 50 Hz,
+        as PX4 logs them) to ``config.ulog_path``; returns the path, or None."""
+        if self.config.ulog_path is None or len(self._ulog_samples) < 2:
+            return None
+        import numpy as np
+
+        from companion.reference.ulog_writer import write_test_ulog
+
+        t = np.array([s[0] for s in self._ulog_samples])
+        pos = np.array([s[1] for s in self._ulog_samples])
+        yaw = np.array([s[2] for s in self._ulog_samples])
+        return str(write_test_ulog(self.config.ulog_path, t, pos, yaw))
 
     def attitude_euler_deg(self) -> tuple[float, float, float]:
         return tuple(math.degrees(a) for a in so3.rotation_to_euler(self.physics.R_body_to_ned))

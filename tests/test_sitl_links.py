@@ -115,3 +115,17 @@ def test_tcp_link():
             assert sitl.sim.links.links[0].url.startswith("tcpin:")
         finally:
             conn.close()
+
+
+def test_the_sitl_records_its_flight_as_a_ulog(tmp_path):
+    from companion.reference.read_ulog import read_ulog_poses
+
+    path = tmp_path / "flight.ulg"
+    proc = subprocess.run([sys.executable, "-m", "sitl_model.cli", "--speed", "10",
+                           "--duration", "2", "--ulog", str(path), "--listen",
+                           "udpout:127.0.0.1:9"], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    assert "flight recorded in" in proc.stdout
+    poses = read_ulog_poses(path)
+    assert len(poses) == pytest.approx(100, abs=2)  # 50 Hz for 2 s
+    assert abs(poses.pos_ned_m).max() < 1e-9  # it sat on the ground, disarmed
