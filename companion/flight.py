@@ -277,7 +277,7 @@ class Flight:
             return
         ended = getattr(self.plan.trajectory, "ended", None)
         if ended is not None and ended(t_ref - self.plan.takeoff_s):
-            self.stop_reason = "reference ended (end of the replayed log)"
+            self.stop_reason = f"reference ended ({self.plan.trajectory.end_reason})"
             return
         sample = self.reference.sample(t_ref)
         # the reference runs on plan time; the controller's clock is the vehicle's

@@ -56,6 +56,9 @@ def test_follow_a_live_target_from_behind(tmp_path):
             capture_output=True, text=True, timeout=120)
         assert proc.returncode == 0, proc.stderr
         summary = json.loads(proc.stdout.strip().splitlines()[-1])
+        print({k: summary[k] for k in ("end_reason", "rms_position_error_m",
+                                       "max_position_error_m", "rms_position_error_all_m",
+                                       "min_thrust_cmd_N", "max_thrust_cmd_N")})
         assert summary["end_reason"] == "reference ended"
         assert summary["min_thrust_cmd_N"] > 0
         # the follower kept 2 m behind a target moving at 0.5 m/s (errors against the

@@ -27,7 +27,7 @@ class LiveTarget:
     """Trajectory protocol (the latest pose, held) and ReferenceSource (``sample``)."""
 
     def __init__(self, url: str, target_system: int, options: ReplayOptions | None = None,
-                 baud: int = 921600, timeout_s: float = 10.0):
+                 baud: int = 921600, timeout_s: float = 10.0, lost_after_s: float = 2.0):
         self.name = f"live:{url}@{target_system}"
         self.url = url
         self.target_system = target_system
@@ -39,6 +39,9 @@ class LiveTarget:
         self._new = False
         self._first = None
         self._sample: ReferenceSample | None = None
+        self.lost_after_s = lost_after_s
+        self._last_pose_wall = time.monotonic()
+        self.end_reason = ""
         deadline = time.monotonic() + timeout_s
         while self._raw is None and time.monotonic() < deadline:
             self._poll(0.05)
@@ -75,6 +78,7 @@ class LiveTarget:
                     self._yaw = yaw
                 self._raw = (pos, self._yaw if math.isfinite(self._yaw) else 0.0)
                 self._new = True
+                self._last_pose_wall = time.monotonic()
 
     def _global_to_local(self, lat: float, lon: float, alt: float):
         if self._origin_fix is None:
@@ -118,6 +122,13 @@ class LiveTarget:
         return ReferenceDerivatives(pos, zero, zero, zero, zero, yaw, 0.0, 0.0)
 
     def ended(self, t_s: float) -> bool:
+        """The target is lost: no pose for ``lost_after_s`` (wall time)."""
+        self._poll(0.0)
+        silent = time.monotonic() - self._last_pose_wall
+        if silent > self.lost_after_s:
+            self.end_reason = (f"the live target (system {self.target_system}) sent no pose "
+                               f"for {silent:.1f} s")
+            return True
         return False
 
     # ReferenceSource

@@ -93,6 +93,8 @@ class ReplayTrajectory:
         """The newest sample at or before ``t_s`` (no look-ahead)."""
         return max(bisect.bisect_right(self._t_list, self._wrap(t_s)) - 1, 0)
 
+    end_reason = "end of the replayed log"
+
     def ended(self, t_s: float) -> bool:
         return not self.options.loop and t_s > self.duration_s
 
