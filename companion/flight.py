@@ -213,15 +213,18 @@ class Flight:
             return (self.ap.custom_mode >> 16) & 0xFF == PX4_OFFBOARD
         return self.ap.custom_mode == COPTER_GUIDED
 
-    def _command(self, command: int, *params, timeout_s: float = 3.0) -> int:
-        self._pending_acks.pop(command, None)
+    def _command(self, command: int, *params, timeout_s: float = 3.0, tries: int = 3) -> int:
+        """COMMAND_LONG with retries (confirmation counting up, as the command protocol
+        has it: a lossy serial link can drop a frame); returns the ack's result."""
         p = list(params) + [0.0] * (7 - len(params))
-        self.link.send(self.link.mav.command_long_encode(self.options.target_system, 1,
-                                                         command, 0, *p))
-        if not self._pump(timeout_s, lambda: command in self._pending_acks):
-            raise FlightRefused(f"no COMMAND_ACK for command {command} within {timeout_s:g} s: "
-                                "check the link and that the autopilot is running")
-        return self._pending_acks.pop(command).result
+        for confirmation in range(tries):
+            self._pending_acks.pop(command, None)
+            self.link.send(self.link.mav.command_long_encode(
+                self.options.target_system, 1, command, confirmation, *p))
+            if self._pump(timeout_s / tries, lambda: command in self._pending_acks):
+                return self._pending_acks.pop(command).result
+        raise FlightRefused(f"no COMMAND_ACK for command {command} within {timeout_s:g} s "
+                            f"({tries} tries): check the link and that the autopilot is running")
 
     def _set_mode(self, px4: tuple[int, int], copter: int) -> int:
         if self.ap.kind == "px4":

@@ -100,7 +100,12 @@ def _pty_relay(fd_a, fd_b, stop_event):
                 data = os.read(src, 65536)
             except OSError:
                 return
-            os.write(fd_b if src == fd_a else fd_a, data)
+            dst = fd_b if src == fd_a else fd_a
+            while data:  # a pty takes a few kB at a time: write it all, never drop bytes
+                try:
+                    data = data[os.write(dst, data):]
+                except BlockingIOError:
+                    select.select([], [dst], [], 0.05)
 
 
 def test_tracking_over_a_pseudo_terminal_serial_link(tmp_path):
