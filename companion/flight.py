@@ -331,9 +331,11 @@ class Flight:
     def _connect(self) -> None:
         o = self.options
         if not self._pump(10.0, lambda: self.ap.kind != "unknown"):
+            signing = (" and that the autopilot signs with the same key (signing is required)"
+                       if getattr(self.link, "require_signing", False) else "")
             raise FlightRefused(f"no autopilot HEARTBEAT from system {o.target_system} on "
                                 f"{self.link.url} within 10 s: check the URL, baud rate and "
-                                "--target-system")
+                                f"--target-system{signing}")
         self._command(mav.MAV_CMD_REQUEST_MESSAGE, mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
         self._pump(1.0, lambda: self.ap.version != (0, 0, 0))
         self._say(f"autopilot: {self.ap.kind} {'.'.join(map(str, self.ap.version))}")

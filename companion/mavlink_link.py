@@ -52,7 +52,8 @@ class TlogWriter:
 
 class CompanionLink:
     def __init__(self, url: str, baud: int = 921600, system_id: int = 1,
-                 tlog_path: Path | None = None):
+                 tlog_path: Path | None = None, signing_key: bytes | None = None,
+                 require_signing: bool = False):
         self.url = url
         try:
             self.conn = mavutil.mavlink_connection(
@@ -63,6 +64,17 @@ class CompanionLink:
                             "device, and its permissions)") from None
         self.conn.mav.robust_parsing = True
         self.mav = self.conn.mav
+        self.require_signing = require_signing
+        if signing_key is not None:
+            from .signing import accept_only_radio_status, accept_unsigned
+
+            # sign what we send; with require_signing take in only signed frames
+            self.conn.setup_signing(
+                signing_key, sign_outgoing=True,
+                allow_unsigned_callback=accept_only_radio_status if require_signing
+                else accept_unsigned)
+        elif require_signing:
+            raise LinkError("--require-signing needs --signing-key")
         self.tlog = TlogWriter(tlog_path) if tlog_path else None
         self.bad_frames = 0
         self._last_heartbeat_sent = 0.0

@@ -81,14 +81,16 @@ class _Metrics:
 
 def run_flight(url: str, baud: int, vehicle, gains, trajectory, options: FlightOptions,
                log_dir: Path, controller_name: str = "paper",
-               show_status: bool = True) -> RunResult:
+               show_status: bool = True, signing_key: bytes | None = None,
+               require_signing: bool = False) -> RunResult:
     stamp = time.strftime("%Y%m%d-%H%M%S")
     log_dir.mkdir(parents=True, exist_ok=True)
     tlog_path = log_dir / f"flight-{stamp}.tlog"
     control_path = log_dir / f"flight-{stamp}-control.csv"
     controller = build_controller(controller_name, vehicle, gains, trajectory, None,
                                   1.0 / options.rate_hz)
-    link = CompanionLink(url, baud, options.target_system, tlog_path)
+    link = CompanionLink(url, baud, options.target_system, tlog_path, signing_key,
+                         require_signing)
     writer = ControlLogWriter(control_path)
     metrics = _Metrics(writer, options.takeoff_s, controller)
 
@@ -147,11 +149,18 @@ def free_udp_port() -> int:
 
 def run_demo(vehicle, gains, trajectory, log_dir: Path, autopilot: str = "px4",
              duration_s: float = 16.0, output: str = "auto",
-             sitl_ulog: Path | None = None) -> RunResult:
+             sitl_ulog: Path | None = None, signing_key_file: Path | None = None
+             ) -> RunResult:
     """Fly the trajectory on a built-in SITL started in a child process (lockstep);
     ``sitl_ulog``: the SITL also records the flight as a ULog there."""
     port = free_udp_port()
     extra = ["--ulog", str(sitl_ulog)] if sitl_ulog else []
+    key = None
+    if signing_key_file is not None:
+        from .signing import load_key
+
+        key = load_key(signing_key_file)
+        extra += ["--signing-key", str(signing_key_file)]
     child = subprocess.Popen(
         [sys.executable, "-m", "sitl_model.cli", "--autopilot", autopilot, "--clock",
          "lockstep", "--loop-rate", "250", "--listen", f"udpout:127.0.0.1:{port}",
@@ -159,11 +168,11 @@ def run_demo(vehicle, gains, trajectory, log_dir: Path, autopilot: str = "px4",
         stdout=subprocess.DEVNULL)  # its stderr is the user's: errors stay visible
     try:
         if autopilot == "ardupilot":
-            _set_ardupilot_thrust_mode(port)
+            _set_ardupilot_thrust_mode(port, key)
         options = FlightOptions(output=output, duration_s=duration_s, arm=True,
                                 land_at_end=True)
         return run_flight(f"udpin:127.0.0.1:{port}", 921600, vehicle, gains, trajectory,
-                          options, log_dir)
+                          options, log_dir, signing_key=key, require_signing=key is not None)
     finally:
         child.send_signal(signal.SIGTERM)
         try:
@@ -172,9 +181,9 @@ def run_demo(vehicle, gains, trajectory, log_dir: Path, autopilot: str = "px4",
             child.kill()
 
 
-def _set_ardupilot_thrust_mode(port: int) -> None:
+def _set_ardupilot_thrust_mode(port: int, key: bytes | None = None) -> None:
     """The demo's ArduPilot needs GUID_OPTIONS bit 3, as a real one would be configured."""
-    link = CompanionLink(f"udpin:127.0.0.1:{port}")
+    link = CompanionLink(f"udpin:127.0.0.1:{port}", signing_key=key)
     try:
         deadline = time.monotonic() + 10
         while time.monotonic() < deadline:

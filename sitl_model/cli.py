@@ -56,6 +56,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help="MAVLink system id (default 1; give each vehicle its own)")
     parser.add_argument("--params", default=None, metavar="FILE",
                         help="YAML file of autopilot parameters (NAME: value)")
+    parser.add_argument("--signing-key", default=None, metavar="FILE",
+                        help="sign every frame and refuse unsigned or badly signed ones "
+                             "(key file: companion signing keygen FILE)")
     parser.add_argument("--ulog", default=None, metavar="FILE",
                         help="record the flight as a ULog (vehicle_local_position and "
                              "vehicle_attitude at 50 Hz), written when the vehicle stops")
@@ -137,7 +140,12 @@ def _build(args):
                         ulog_path=args.ulog)
     if not 1 <= args.system_id <= 254:
         raise ValueError(f"--system-id must be in 1..254, got {args.system_id}")
-    links = LinkSet(args.listen or DEFAULT_LINKS, args.baud, args.system_id)
+    key = None
+    if args.signing_key:
+        from companion.signing import load_key
+
+        key = load_key(args.signing_key)
+    links = LinkSet(args.listen or DEFAULT_LINKS, args.baud, args.system_id, key)
     sim = SitlVehicle(vehicle, links, config, true_vehicle)
     if args.params:
         sim.autopilot.params.load_file(args.params)

@@ -35,7 +35,8 @@ class LinkError(OSError):
 class Link:
     """One MAVLink connection of the vehicle."""
 
-    def __init__(self, url: str, baud: int = 921600, system_id: int = SYSTEM_ID):
+    def __init__(self, url: str, baud: int = 921600, system_id: int = SYSTEM_ID,
+                 signing_key: bytes | None = None):
         self.url = url
         try:
             self.conn = mavutil.mavlink_connection(
@@ -46,6 +47,17 @@ class Link:
         self.conn.mav.robust_parsing = True
         self.mav = self.conn.mav
         self.bad_frames = 0
+        self.unsigned_sources: set[tuple[int, int]] = set()  # refused for their signature
+        if signing_key is not None:
+            self.setup_signing(signing_key)
+
+    def setup_signing(self, key: bytes, timestamp: int | None = None) -> None:
+        """Sign what goes out; take in only correctly signed frames (and RADIO_STATUS)."""
+        from companion.signing import accept_only_radio_status
+
+        self.conn.setup_signing(key, sign_outgoing=True,
+                                allow_unsigned_callback=accept_only_radio_status,
+                                initial_timestamp=timestamp)
 
     def fileno(self) -> int | None:
         port = getattr(self.conn, "port", None)
@@ -77,6 +89,9 @@ class Link:
                 return out
             if msg.get_type() == "BAD_DATA":
                 self.bad_frames += 1
+                data = getattr(msg, "data", b"") or b""
+                if "signature" in str(getattr(msg, "reason", "")) and len(data) > 6:
+                    self.unsigned_sources.add((data[5], data[6]))  # MAVLink 2 sysid, compid
                 continue
             out.append(msg)
 
@@ -90,8 +105,9 @@ class Link:
 class LinkSet:
     """All links of one vehicle."""
 
-    def __init__(self, urls, baud: int = 921600, system_id: int = SYSTEM_ID):
-        self.links = [Link(u, baud, system_id) for u in urls]
+    def __init__(self, urls, baud: int = 921600, system_id: int = SYSTEM_ID,
+                 signing_key: bytes | None = None):
+        self.links = [Link(u, baud, system_id, signing_key) for u in urls]
 
     def wait(self, timeout_s: float) -> bool:
         """Block until some link has data or ``timeout_s`` passes; True if data is there."""

@@ -44,6 +44,7 @@ class MavlinkHandler:
         self.ignored_other_system = 0
         self.on_set_interval = None  # callback(link, msg_id, interval_us) -> bool
         self.on_request_message = None  # callback(msg_id) -> message or None
+        self.on_setup_signing = None  # callback(key bytes, initial timestamp)
 
     def is_setpoint(self, msg) -> bool:
         return msg.get_type() in _SETPOINTS
@@ -217,6 +218,13 @@ class MavlinkHandler:
             return []
         return [self.enc.ping_encode(msg.time_usec, msg.seq, msg.get_srcSystem(),
                                      msg.get_srcComponent())]
+
+    def _on_setup_signing(self, link, msg, t):
+        """SETUP_SIGNING: take the key (send it over a link you trust, e.g. USB)."""
+        key = bytes(msg.secret_key)
+        if len(key) == 32 and any(key) and self.on_setup_signing is not None:
+            self.on_setup_signing(key, int(msg.initial_timestamp))
+        return []
 
     def _on_mission_request_list(self, link, msg, t):
         return [self.enc.mission_count_encode(msg.get_srcSystem(), msg.get_srcComponent(), 0)]

@@ -78,6 +78,8 @@ class SitlVehicle:
         self.handler = MavlinkHandler(self.autopilot, self.enc, system_id=config.system_id)
         self.handler.on_set_interval = self._set_interval
         self.handler.on_request_message = self._request_message
+        self.handler.on_setup_signing = self._setup_signing
+        self._reported_unsigned: set[tuple[int, int]] = set()
         self.schedules = {id(link): Schedule(self.tick_s) for link in links.links}
         self.battery = Battery()
         self.tick = 0
@@ -214,6 +216,19 @@ class SitlVehicle:
 
     # --- the loop ---------------------------------------------------------------------------
 
+    def _report_unsigned(self) -> None:
+        """Once per source: its frames are refused for a missing or wrong signature."""
+        for link in self.links.links:
+            for source in link.unsigned_sources - self._reported_unsigned:
+                self._reported_unsigned.add(source)
+                self.autopilot.say(f"Signing: ignoring unsigned or badly signed frames from "
+                                   f"system {source[0]} component {source[1]}", 4)
+
+    def _setup_signing(self, key: bytes, timestamp: int) -> None:
+        for link in self.links.links:
+            link.setup_signing(key, timestamp or None)
+        self.autopilot.say("Signing set up: unsigned frames are refused from now on", 4)
+
     def _receive(self) -> bool:
         """Apply every waiting message; True if a setpoint was among them."""
         got_setpoint = False
@@ -230,6 +245,8 @@ class SitlVehicle:
             got_setpoint |= self.handler.is_setpoint(msg)
             for reply in replies:
                 self._send(link, reply)
+        if any(link.unsigned_sources for link in self.links.links):
+            self._report_unsigned()
         return got_setpoint
 
     def step(self) -> None:

@@ -78,11 +78,11 @@ class RunningSitl:
 
     def __init__(self, profile: str = "px4", clock: str = "realtime", speed: float = 1.0,
                  n_links: int = 1, vehicle: str = "f450", urls=None,
-                 wait_heartbeat: bool = True, **config):
+                 wait_heartbeat: bool = True, signing_key: bytes | None = None, **config):
         self.ports = [free_udp_port() for _ in range(n_links)]
         self.clients = [Client(p) for p in self.ports]
         urls = urls or [f"udpout:127.0.0.1:{p}" for p in self.ports]
-        self.sim = SitlVehicle(load_vehicle(vehicle), LinkSet(urls),
+        self.sim = SitlVehicle(load_vehicle(vehicle), LinkSet(urls, signing_key=signing_key),
                                SitlConfig(profile=Profile(profile), clock=clock, speed=speed,
                                           **config))
         self.error: BaseException | None = None

@@ -124,6 +124,10 @@ def build_parser() -> argparse.ArgumentParser:
                           "SET_ATTITUDE_TARGET (PX4 >= 1.14, ArduPilot GUIDED); auto: by the "
                           "autopilot's type and version")
     run.add_argument("--arm", action="store_true", help="let the companion arm the vehicle")
+    run.add_argument("--signing-key", type=Path, default=None, metavar="FILE",
+                     help="sign the link with this key (companion signing keygen FILE)")
+    run.add_argument("--require-signing", action="store_true",
+                     help="refuse to fly unless the autopilot signs with the same key")
     run.add_argument("--land-at-end", action="store_true",
                      help="hand back with Land instead of Hold, and follow the landing")
     run.add_argument("--target-system", type=_positive(int), default=1, metavar="N",
@@ -142,7 +146,27 @@ def build_parser() -> argparse.ArgumentParser:
                       help="which autopilot the SITL emulates (default px4)")
     demo.add_argument("--output", choices=("actuator", "attitude", "auto"), default="auto",
                       help="setpoint kind (default: by the autopilot, as for run)")
+    demo.add_argument("--signing-key", type=Path, default=None, metavar="FILE",
+                      help="sign both ends of the demo's link with this key")
     demo.set_defaults(handler=_cmd_demo)
+
+    signing = sub.add_parser("signing", help="MAVLink 2 signing keys",
+                             description="MAVLink 2 signing: make a key, provision a vehicle.")
+    signing_sub = signing.add_subparsers(dest="signing_command", required=True, metavar="ACTION")
+    keygen = signing_sub.add_parser("keygen", help="write a new 32-byte key (mode 600)",
+                                    description="Write a new random 32-byte signing key, as "
+                                                "64 hex characters, readable by you only.")
+    keygen.add_argument("file", type=Path, help="the key file to create")
+    keygen.set_defaults(handler=_cmd_keygen)
+    provision = signing_sub.add_parser(
+        "provision", help="send SETUP_SIGNING to a vehicle",
+        description="Send the key to an autopilot (or the SITL) with SETUP_SIGNING. Do this "
+                    "over a link you trust (USB, a cable): the key travels in the clear.")
+    provision.add_argument("--connect", required=True, metavar="URL", help="the vehicle's link")
+    provision.add_argument("--baud", type=_positive(int), default=921600)
+    provision.add_argument("--key", type=Path, required=True, metavar="FILE")
+    provision.add_argument("--target-system", type=_positive(int), default=1, metavar="N")
+    provision.set_defaults(handler=_cmd_provision)
 
     ref = sub.add_parser("reference", help="reference tools", description="Reference tools.")
     ref_sub = ref.add_subparsers(dest="reference_command", required=True, metavar="ACTION")
@@ -321,6 +345,37 @@ def _cmd_reference_inspect(args) -> int:
     return 0
 
 
+def _cmd_keygen(args) -> int:
+    from ..signing import generate_key
+
+    print(f"wrote a new signing key to {generate_key(args.file)} (mode 600)")
+    return 0
+
+
+def _cmd_provision(args) -> int:
+    import time
+
+    from ..mavlink_link import CompanionLink
+    from ..signing import load_key
+
+    key = load_key(args.key)
+    link = CompanionLink(args.connect, args.baud, args.target_system)
+    try:
+        deadline = time.monotonic() + 10
+        while time.monotonic() < deadline:
+            if any(m.get_type() == "HEARTBEAT" and m.get_srcSystem() == args.target_system
+                   for m in link.receive(0.2)):
+                stamp = int((time.time() - 1420070400) * 1e5)  # 10 us since 2015, as MAVLink
+                link.send(link.mav.setup_signing_encode(args.target_system, 1, key, stamp))
+                print(f"sent SETUP_SIGNING to system {args.target_system} on {args.connect}")
+                return 0
+        print(f"companion signing provision: no heartbeat from system {args.target_system} on "
+              f"{args.connect} within 10 s: check the link", file=sys.stderr)
+        return 3
+    finally:
+        link.close()
+
+
 def _cmd_run(args) -> int:
     from ..flight import FlightOptions, FlightRefused
     from ..run_flight import run_flight
@@ -333,9 +388,15 @@ def _cmd_run(args) -> int:
                             takeoff_altitude_m=args.takeoff_altitude,
                             anchor_to_vehicle=args.anchor == "vehicle",
                             match_heading=args.match_heading)
+    key = None
+    if args.signing_key is not None:
+        from ..signing import load_key
+
+        key = load_key(args.signing_key)
     try:
         result = run_flight(args.connect, args.baud, vehicle, gains, trajectory, options,
-                            args.log_dir)
+                            args.log_dir, signing_key=key,
+                            require_signing=args.require_signing)
     except FlightRefused as exc:
         print(f"companion run: refused: {exc}", file=sys.stderr)
         return 3
@@ -351,7 +412,7 @@ def _cmd_demo(args) -> int:
     trajectory = _load_reference_arg(args)
     try:
         result = run_demo(vehicle, gains, trajectory, args.log_dir, args.autopilot,
-                          args.duration, args.output)
+                          args.duration, args.output, signing_key_file=args.signing_key)
     except FlightRefused as exc:
         print(f"companion demo: refused: {exc}", file=sys.stderr)
         return 3
