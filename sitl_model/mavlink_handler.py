@@ -19,7 +19,12 @@ from .params import INT32, REAL32
 
 # capability bit 2048, once SET_ACTUATOR_TARGET (now "reserved" in common.xml); PX4 v1.13 sets it
 SET_ACTUATOR_TARGET_CAPABILITY = 2048
-FORCE_MAGIC = 21196  # MAV_CMD_COMPONENT_ARM_DISARM param2: force
+FORCE_MAGIC = 21196
+# params read as integers, per command: they must be finite, in range, before conversion
+_INTEGER_PARAMS = {
+    mav.MAV_CMD_COMPONENT_ARM_DISARM: (0, 1), mav.MAV_CMD_DO_SET_MODE: (0, 1, 2),
+    mav.MAV_CMD_SET_MESSAGE_INTERVAL: (0, 1), mav.MAV_CMD_REQUEST_MESSAGE: (0,),
+}  # MAV_CMD_COMPONENT_ARM_DISARM param2: force
 ACCEPTED, DENIED, UNSUPPORTED = (mav.MAV_RESULT_ACCEPTED, mav.MAV_RESULT_DENIED,
                                  mav.MAV_RESULT_UNSUPPORTED)
 _SETPOINTS = ("SET_ACTUATOR_CONTROL_TARGET", "SET_ATTITUDE_TARGET",
@@ -77,6 +82,10 @@ class MavlinkHandler:
         if msg.get_type() == "COMMAND_INT":  # params 5-7 are x, y, z there
             p[4], p[5], p[6] = msg.x, msg.y, msg.z
         ap = self.ap
+        needed = _INTEGER_PARAMS.get(c, ())
+        if not all(math.isfinite(p[i]) and abs(p[i]) < 2**31 for i in needed):
+            bad = ", ".join(f"param{i + 1} = {p[i]}" for i in needed)
+            return self._ack(msg, c, DENIED, f"Command {c} refused: {bad} is not a valid number")
         if c == mav.MAV_CMD_COMPONENT_ARM_DISARM:
             why = ap.arm(p[0] > 0.5, int(round(p[1])) == FORCE_MAGIC, t)
             return self._ack(msg, c, DENIED if why else ACCEPTED, why)

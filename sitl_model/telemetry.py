@@ -53,7 +53,7 @@ class Schedule:
 
     def set_interval(self, msg_id: int, interval_us: float, now_tick: int) -> bool:
         """MAV_CMD_SET_MESSAGE_INTERVAL semantics; False if the message is not streamable."""
-        if msg_id not in STREAMABLE:
+        if msg_id not in STREAMABLE or not math.isfinite(interval_us):
             return False
         if interval_us < 0:
             self.set_rate(msg_id, 0.0, now_tick)
