@@ -46,6 +46,7 @@ class MavlinkHandler:
         self.system_id = system_id
         self.component_id = component_id
         self.rejected_setpoints = 0
+        self._last_stamp: dict[str, float] = {}
         self.ignored_other_system = 0
         self.on_set_interval = None  # callback(link, msg_id, interval_us) -> bool
         self.on_request_message = None  # callback(msg_id) -> message or None
@@ -134,7 +135,20 @@ class MavlinkHandler:
             self.ap.say(f"Setpoint rejected ({self.rejected_setpoints} so far): {why}", 4)
         return []
 
+    def _out_of_order(self, kind: str, stamp_s: float) -> bool:
+        """A setpoint stamped earlier than the last one flown (a reordered or duplicated
+        packet) is never flown; stamp 0 means unstamped."""
+        if stamp_s <= 0.0:
+            return False
+        last = self._last_stamp.get(kind, 0.0)
+        if stamp_s <= last:
+            return True
+        self._last_stamp[kind] = stamp_s
+        return False
+
     def _on_set_actuator_control_target(self, link, msg, t):
+        if self._out_of_order("actuator", msg.time_usec * 1e-6):
+            return self._reject("out of order (older than the last setpoint)")
         if msg.group_mlx != 0:
             return self._reject(f"actuator group {msg.group_mlx} (only group 0 is flown)")
         c = list(msg.controls[:4])
@@ -146,6 +160,8 @@ class MavlinkHandler:
         return []
 
     def _on_set_attitude_target(self, link, msg, t):
+        if self._out_of_order("attitude", msg.time_boot_ms * 1e-3):
+            return self._reject("out of order (older than the last setpoint)")
         mask = msg.type_mask
         q = tuple(msg.q)
         ignore_att = bool(mask & mav.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE)
