@@ -81,7 +81,7 @@ class _Metrics:
 
 def run_flight(url: str, baud: int, vehicle, gains, trajectory, options: FlightOptions,
                log_dir: Path, controller_name: str = "paper",
-               show_status: bool = True, signing_key: bytes | None = None,
+               on_status=None, signing_key: bytes | None = None,
                require_signing: bool = False) -> RunResult:
     stamp = time.strftime("%Y%m%d-%H%M%S")
     log_dir.mkdir(parents=True, exist_ok=True)
@@ -111,12 +111,7 @@ def run_flight(url: str, baud: int, vehicle, gains, trajectory, options: FlightO
                                      options.takeoff_altitude_m)
         return plan, SampledReference(plan, None, start_time_s=0.0)
 
-    def status(line: str) -> None:  # the live one-line status, on stderr (stdout: summary)
-        end = "\r" if sys.stderr.isatty() else "\n"
-        print(line, end=end, file=sys.stderr, flush=True)
-
-    flight = Flight(link, vehicle, controller, reference_factory, options, metrics,
-                    status if show_status else None)
+    flight = Flight(link, vehicle, controller, reference_factory, options, metrics, on_status)
     previous = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
 
     def interrupt(signum, frame):
@@ -149,8 +144,8 @@ def free_udp_port() -> int:
 
 def run_demo(vehicle, gains, trajectory, log_dir: Path, autopilot: str = "px4",
              duration_s: float = 16.0, output: str = "auto",
-             sitl_ulog: Path | None = None, signing_key_file: Path | None = None
-             ) -> RunResult:
+             sitl_ulog: Path | None = None, signing_key_file: Path | None = None,
+             on_status=None) -> RunResult:
     """Fly the trajectory on a built-in SITL started in a child process (lockstep);
     ``sitl_ulog``: the SITL also records the flight as a ULog there."""
     port = free_udp_port()
@@ -172,7 +167,8 @@ def run_demo(vehicle, gains, trajectory, log_dir: Path, autopilot: str = "px4",
         options = FlightOptions(output=output, duration_s=duration_s, arm=True,
                                 land_at_end=True)
         return run_flight(f"udpin:127.0.0.1:{port}", 921600, vehicle, gains, trajectory,
-                          options, log_dir, signing_key=key, require_signing=key is not None)
+                          options, log_dir, signing_key=key, require_signing=key is not None,
+                          on_status=on_status)
     finally:
         child.send_signal(signal.SIGTERM)
         try:

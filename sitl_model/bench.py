@@ -69,18 +69,6 @@ def realtime_jitter(seconds: float = 3.0, loop_rate_hz: float = 500.0) -> dict:
             "realtime_pace_error": (starts[-1] - starts[0]) / ((len(starts) - 1) * period) - 1}
 
 
-def main(argv: list[str]) -> int:
-    import argparse
-    import json
-
-    parser = argparse.ArgumentParser(prog="sitl-vehicle bench", description=__doc__.splitlines()[0])
-    parser.add_argument("--json", action="store_true", help="print the figures as JSON")
-    parser.add_argument("--duration", type=float, default=30.0, help="lockstep flight (s)")
-    args = parser.parse_args(argv)
-    figures = {**lockstep_factor(args.duration), **realtime_jitter()}
-    if args.json:
-        print(json.dumps(figures))
-    else:
-        for key, value in figures.items():
-            print(f"{key:<34} {value:.4g}")
-    return 0
+def bench(duration_s: float = 30.0) -> dict:
+    """Both figures of ``sitl-vehicle bench``."""
+    return {**lockstep_factor(duration_s), **realtime_jitter()}

@@ -72,9 +72,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     if argv[:1] == ["bench"]:
-        from .bench import main as bench_main
-
-        return bench_main(argv[1:])
+        return _bench_main(argv[1:])
     args = build_parser().parse_args(argv)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="sitl-vehicle: %(message)s")
@@ -100,6 +98,26 @@ def main(argv: list[str] | None = None) -> int:
         written = vehicle_sim.write_ulog()
     print(f"sitl-vehicle: stopped at t = {vehicle_sim.t_s:.3f} s"
           + (f", flight recorded in {written}" if written else ""), flush=True)
+    return 0
+
+
+def _bench_main(argv: list[str]) -> int:
+    import json
+
+    from .bench import __doc__ as bench_doc
+    from .bench import bench
+
+    parser = argparse.ArgumentParser(prog="sitl-vehicle bench",
+                                     description=bench_doc.splitlines()[0])
+    parser.add_argument("--json", action="store_true", help="print the figures as JSON")
+    parser.add_argument("--duration", type=float, default=30.0, help="lockstep flight (s)")
+    args = parser.parse_args(argv)
+    figures = bench(args.duration)
+    if args.json:
+        print(json.dumps(figures))
+    else:
+        for key, value in figures.items():
+            print(f"{key:<34} {value:.4g}")
     return 0
 
 

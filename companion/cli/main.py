@@ -181,12 +181,7 @@ def build_parser() -> argparse.ArgumentParser:
     inspect.add_argument("--plot", type=Path, default=None, metavar="DIR",
                          help="also draw the reference into DIR (needs matplotlib)")
     inspect.add_argument("--json", action="store_true", help="print the result as JSON")
-    inspect.add_argument("--columns", default=None, metavar="MAP", help="CSV header mapping")
-    inspect.add_argument("--topic", default=None, help="ULog topic")
-    inspect.add_argument("--instance", type=int, default=None, help="ULog topic instance")
-    inspect.add_argument("--message", default=None, help="tlog / .bin position message")
-    inspect.add_argument("--system", type=int, default=None, help="tlog source system id")
-    inspect.add_argument("--component", type=int, default=None, help="tlog component id")
+    _reader_arguments(inspect)
     inspect.set_defaults(handler=_cmd_reference_inspect)
 
     bench = sub.add_parser("bench", help="benchmarks (print figures; not tests)",
@@ -252,6 +247,11 @@ def _replay_arguments(p) -> None:
     g.add_argument("--loop", action="store_true", help="replay the log again and again")
     g.add_argument("--max-gap", type=_positive(), default=1.0, metavar="S",
                    help="refuse a log with a gap longer than this (default 1 s)")
+    _reader_arguments(g)
+
+
+def _reader_arguments(g) -> None:
+    """How to read a pose log: shared by replays and ``reference inspect``."""
     g.add_argument("--columns", default=None, metavar="MAP",
                    help="CSV header mapping, e.g. time=t,north=x,east=y,down=z,yaw=psi")
     g.add_argument("--topic", default=None, help="ULog topic (default vehicle_local_position)")
@@ -260,6 +260,18 @@ def _replay_arguments(p) -> None:
                    help="tlog / .bin position message (default: the first available)")
     g.add_argument("--system", type=int, default=None, help="tlog source system id")
     g.add_argument("--component", type=int, default=None, help="tlog source component id")
+
+
+def _reader_options(args) -> dict:
+    reader = {}
+    if args.columns:
+        from ..reference.read_csv import parse_column_mapping
+
+        reader["columns"] = parse_column_mapping(args.columns)
+    for name in ("topic", "instance", "message", "system", "component"):
+        if getattr(args, name) is not None:
+            reader[name] = getattr(args, name)
+    return reader
 
 
 def _load_reference_arg(args):
@@ -281,15 +293,8 @@ def _load_reference_arg(args):
 
         url, system = parse_live(args.reference)
         return LiveTarget(url, system, replay)
-    reader = {}
-    if args.columns:
-        from ..reference.read_csv import parse_column_mapping
-
-        reader["columns"] = parse_column_mapping(args.columns)
-    for name in ("topic", "instance", "message", "system", "component"):
-        if getattr(args, name) is not None:
-            reader[name] = getattr(args, name)
-    return load_reference(args.reference, replay=replay, max_gap_s=args.max_gap, **reader)
+    return load_reference(args.reference, replay=replay, max_gap_s=args.max_gap,
+                          **_reader_options(args))
 
 
 def _flight_arguments(p) -> None:
@@ -327,15 +332,7 @@ def _print_flight(summary: dict, as_json: bool) -> None:
 def _cmd_reference_inspect(args) -> int:
     from ..reference.inspect import format_inspection, inspect_source
 
-    reader = {}
-    if args.columns:
-        from ..reference.read_csv import parse_column_mapping
-
-        reader["columns"] = parse_column_mapping(args.columns)
-    for name in ("topic", "instance", "message", "system", "component"):
-        if getattr(args, name) is not None:
-            reader[name] = getattr(args, name)
-    result, plots = inspect_source(args.source, args.vehicle, args.plot, **reader)
+    result, plots = inspect_source(args.source, args.vehicle, args.plot, **_reader_options(args))
     if args.json:
         print(json.dumps({**result, "plots": [str(p) for p in plots]}))
     else:
@@ -376,6 +373,11 @@ def _cmd_provision(args) -> int:
         link.close()
 
 
+def _print_status(line: str) -> None:
+    """The live one-line status, on stderr (stdout carries the summary)."""
+    print(line, end="\r" if sys.stderr.isatty() else "\n", file=sys.stderr, flush=True)
+
+
 def _cmd_run(args) -> int:
     from ..flight import FlightOptions, FlightRefused
     from ..run_flight import run_flight
@@ -396,7 +398,7 @@ def _cmd_run(args) -> int:
     try:
         result = run_flight(args.connect, args.baud, vehicle, gains, trajectory, options,
                             args.log_dir, signing_key=key,
-                            require_signing=args.require_signing)
+                            require_signing=args.require_signing, on_status=_print_status)
     except FlightRefused as exc:
         print(f"companion run: refused: {exc}", file=sys.stderr)
         return 3
@@ -412,7 +414,8 @@ def _cmd_demo(args) -> int:
     trajectory = _load_reference_arg(args)
     try:
         result = run_demo(vehicle, gains, trajectory, args.log_dir, args.autopilot,
-                          args.duration, args.output, signing_key_file=args.signing_key)
+                          args.duration, args.output, signing_key_file=args.signing_key,
+                          on_status=_print_status)
     except FlightRefused as exc:
         print(f"companion demo: refused: {exc}", file=sys.stderr)
         return 3
