@@ -4,6 +4,7 @@ in lockstep; tracking against companion sim, and the safety paths."""
 from __future__ import annotations
 
 import json
+import math
 import os
 import signal
 import subprocess
@@ -315,5 +316,31 @@ def test_a_control_rate_the_filters_cannot_integrate_is_refused_before_anything_
         hb = gcs.recv("HEARTBEAT", condition=lambda m: m.get_srcSystem() == 1)
         assert not hb.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED
     finally:
+        stop(sitl)
+        gcs.close()
+
+
+def test_kill_9_mid_flight_leaves_complete_logs_and_the_failsafe_takes_over(tmp_path):
+    sitl, proc, gcs = _flying(tmp_path)
+    try:
+        time.sleep(2.0)
+        proc.kill()  # SIGKILL: no hand-back, no cleanup
+        proc.wait(10)
+        # the SITL's offboard-loss failsafe (COM_OF_LOSS_T = 1 s) puts the vehicle in Hold
+        gcs.recv("HEARTBEAT", timeout=20, condition=lambda m: m.custom_mode == HOLD)
+        control = next(tmp_path.glob("flight-*-control.csv"))
+        rows = control.read_text().splitlines()
+        assert rows[0].startswith("t_s,") and len(rows) > 250  # flushed at least each second
+        last = [float(v) for v in rows[-2].split(",")[:4]]
+        assert all(math.isfinite(v) for v in last)
+        tlog = mavutil.mavlink_connection(str(next(tmp_path.glob("flight-*.tlog"))),
+                                          dialect="common")
+        count = 0
+        while tlog.recv_match() is not None:
+            count += 1
+        tlog.close()
+        assert count > 500
+    finally:
+        stop(proc)
         stop(sitl)
         gcs.close()
