@@ -99,6 +99,17 @@ class StateTracker:
         return self.att_t_s is not None and self.pos_t_s is not None
 
     def state(self) -> VehicleState:
-        """The state at the newest attitude sample; position as it last arrived."""
-        return VehicleState(self.att_t_s, self.pos_ned_m, self.vel_ned_m_s, self.R_body_to_ned,
-                            self.omega_frd_rad_s)
+        """The state at the newest attitude sample's time.
+
+        The position sample is moved to that time with its own velocity,
+        x(t_att) = x(t_pos) + v(t_pos) (t_att - t_pos): attitude and position come in separate
+        messages, and a link that delays or reorders them (or a position stream slower than
+        the attitude stream) would otherwise hand the controller a position that is stale by a
+        varying 0 to 20 ms: at 1 m/s a centimetre-scale jump the filters differentiate into
+        moment spikes. The stale-position watchdog bounds the stretch (200 ms by default).
+        """
+        x, v = self.pos_ned_m, self.vel_ned_m_s
+        dt = self.att_t_s - self.pos_t_s
+        if dt:
+            x = (x[0] + v[0] * dt, x[1] + v[1] * dt, x[2] + v[2] * dt)
+        return VehicleState(self.att_t_s, x, v, self.R_body_to_ned, self.omega_frd_rad_s)
