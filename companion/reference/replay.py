@@ -101,6 +101,19 @@ class ReplayTrajectory:
     def start_pose(self):
         return tuple(self.pos[0]), float(self.yaw[0])
 
+    def start_motion(self, window_s: float = 0.5) -> ReferenceDerivatives:
+        """The log's velocity at its start, for the takeoff to end on: a least-squares line
+        through the samples of the first ``window_s`` (one noisy pair would not do);
+        acceleration, jerk and turn rate are taken as zero."""
+        n = max(bisect.bisect_right(self._t_list, window_s), 2)
+        t, p = self.times_s[:n], self.pos[:n]
+        tc = t - t.mean()
+        v = (tc @ (p - p.mean(axis=0))) / float(tc @ tc)
+        zero = (0.0, 0.0, 0.0)
+        return ReferenceDerivatives(tuple(float(c) for c in self.pos[0]),
+                                    tuple(float(c) for c in v), zero, zero, zero,
+                                    float(self.yaw[0]), 0.0, 0.0)
+
     def pose(self, t_s: float):
         t = self._wrap(t_s)
         i = min(max(bisect.bisect_right(self._t_list, t) - 1, 0), len(self._t_list) - 2)

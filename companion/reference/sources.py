@@ -78,12 +78,12 @@ class LivePlanSource:
 
     def sample(self, t_s: float):
         from ..control.types import ReferenceSample
-        from .flight_plan import _quintic
+        from .flight_plan import quintic
 
         live = self.target.sample(t_s, self.plan.offset)
         if t_s >= self.plan.takeoff_s:
             return live
-        a = _quintic(max(t_s, 0.0) / self.plan.takeoff_s)[0]
+        a = quintic(max(t_s, 0.0) / self.plan.takeoff_s)[0]
         p0, yaw0 = self.plan.start, self.plan.yaw0
         p = live.pos_ned_m
         yaw = yaw0 + a * math.remainder(live.yaw_rad - yaw0, 2 * math.pi)
