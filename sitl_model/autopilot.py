@@ -70,6 +70,7 @@ class Autopilot:
         self.hold_target: tuple | None = None
         self.takeoff_alt_m = 2.5
         self.landed_since_t: float | None = None
+        self.flown_since_armed = False  # PX4 disarms a vehicle that never took off later
         self.events: list[tuple[int, str]] = []  # (severity, text) for STATUSTEXT
         self.actuator_warned = False
         self.failsafe_reason: str | None = None
@@ -124,6 +125,7 @@ class Autopilot:
                 return "Arming denied: no offboard setpoints"
             self.armed = True
             self.landed_since_t = t
+            self.flown_since_armed = False
             self._reset_controllers()
             self.say("Armed")
             return None
@@ -220,8 +222,11 @@ class Autopilot:
                                                         FlightMode.POSCTL):
             if self.landed_since_t is None:
                 self.landed_since_t = t
-            delay = (self.params["COM_DISARM_LAND"] if self.profile is Profile.PX4
-                     else self.params["DISARM_DELAY"])
+            if self.profile is Profile.PX4:  # armed on the ground, never flown: pre-flight
+                delay = self.params["COM_DISARM_LAND" if self.flown_since_armed
+                                    else "COM_DISARM_PRFLT"]
+            else:
+                delay = self.params["DISARM_DELAY"]
             if self.mode is FlightMode.LAND:  # landing completes with a disarm, as both do
                 delay = 0.5 if self.profile is Profile.ARDUPILOT else max(delay, 0.5)
             if delay >= 0 and t - self.landed_since_t >= delay:
@@ -229,6 +234,7 @@ class Autopilot:
                 self.say("Landed: disarmed")
         elif not p.on_ground:
             self.landed_since_t = None
+            self.flown_since_armed = True
 
     def _controls(self, t: float, dt: float) -> tuple[float, float, float, float]:
         p = self.physics

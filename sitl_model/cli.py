@@ -42,6 +42,9 @@ def build_parser() -> argparse.ArgumentParser:
                              "last one (default 100)")
     parser.add_argument("--wind", default=None, metavar="N,E,D[,GUST]",
                         help="mean wind in NED m/s and optional gust strength m/s")
+    parser.add_argument("--drag", type=float, default=None, metavar="N_PER_M_S",
+                        help="linear drag of the flown vehicle, N per m/s of air-relative "
+                             "velocity (default: the vehicle file's; the wind acts through it)")
     parser.add_argument("--sensor-noise", default=None, metavar="POS,VEL,ATT,GYRO",
                         help="published-state noise: m, m/s, rad, rad/s (1 sigma)")
     parser.add_argument("--latency-ms", type=float, default=0.0,
@@ -122,6 +125,9 @@ def _bench_main(argv: list[str]) -> int:
 
 
 def _build(args):
+    import dataclasses
+    import math
+
     import numpy as np
 
     from sitl_model import realism
@@ -150,6 +156,15 @@ def _build(args):
     true_vehicle = None
     if args.mass_scale != 1.0 or args.inertia_scale != 1.0:
         true_vehicle = realism.perturbed_vehicle(vehicle, args.mass_scale, args.inertia_scale)
+    if args.drag is not None:
+        if not (math.isfinite(args.drag) and args.drag >= 0.0):
+            raise ValueError(f"--drag must be a finite number >= 0 N/(m/s), got {args.drag}")
+        true_vehicle = dataclasses.replace(true_vehicle or vehicle,
+                                           drag_coefficient_N_per_m_s=args.drag)
+    if wind is not None and (true_vehicle or vehicle).drag_coefficient_N_per_m_s == 0.0:
+        raise ValueError(f"--wind acts through drag, and {args.vehicle} has "
+                         "drag_coefficient_N_per_m_s 0 (the paper's model): add --drag, e.g. "
+                         "--drag 0.3, or use a vehicle file with drag")
     config = SitlConfig(profile=Profile(args.autopilot), clock=args.clock, speed=args.speed,
                         loop_rate_hz=args.loop_rate, physics_rate_hz=args.physics_rate,
                         lockstep_timeout_s=args.lockstep_timeout_ms / 1000.0,

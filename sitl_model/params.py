@@ -36,6 +36,8 @@ PX4_PARAMS = (
     ParamSpec("MIS_TAKEOFF_ALT", 2.5, REAL32, 0.5, 100.0, "takeoff altitude above home (m)"),
     ParamSpec("COM_DISARM_LAND", 2.0, REAL32, -1.0, 20.0,
               "disarm this long after landing (s); negative: never"),
+    ParamSpec("COM_DISARM_PRFLT", 10.0, REAL32, -1.0, 20.0,
+              "disarm this long after arming without taking off (s); negative: never"),
     ParamSpec("MPC_LAND_SPEED", 0.7, REAL32, 0.2, 3.0, "landing descent speed (m/s)"),
     ParamSpec("MPC_TKO_SPEED", 1.5, REAL32, 0.2, 5.0, "takeoff climb speed (m/s)"),
     ParamSpec("MAV_SYS_ID", 1, INT32, 1, 254, "system id (read only here)"),

@@ -69,6 +69,8 @@ def test_process_runs_and_stops_cleanly_on_sigterm():
     (["--speed", "0"], "--speed must be positive"),
     (["--params", "/nonexistent.yaml"], "/nonexistent.yaml: cannot read"),
     (["--wind", "1,2"], "wind"),
+    (["--wind", "2,0,0"], "--wind acts through drag"),  # f450 has none: it would do nothing
+    (["--drag", "-1"], "--drag must be a finite number >= 0"),
 ])
 def test_bad_arguments_are_one_clear_line(argv, message):
     proc = subprocess.run([sys.executable, "-m", "sitl_model.cli", *argv, "--listen",

@@ -185,3 +185,17 @@ def test_offboard_loss_can_land_instead_of_hold(sitl):
     c.mav.set_actuator_control_target_send(0, 0, 1, 1, [0] * 8)
     assert c.command(mav.MAV_CMD_DO_SET_MODE, 1, 6).result == mav.MAV_RESULT_ACCEPTED
     c.recv("HEARTBEAT", timeout=3, condition=lambda m: m.custom_mode == LAND)
+
+
+def test_armed_on_the_ground_it_disarms_after_com_disarm_prflt(sitl):
+    """PX4 disarms a vehicle armed and never flown after COM_DISARM_PRFLT (10 s), not after
+    COM_DISARM_LAND (2 s, for a landing): a companion slowed by a lossy link has the time."""
+    c = sitl.client
+    assert c.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == mav.MAV_RESULT_ACCEPTED
+    t_armed = sitl.sim.t_s
+    while sitl.sim.t_s - t_armed < 4.0:  # twice COM_DISARM_LAND
+        hb = c.recv("HEARTBEAT", condition=lambda m: m.get_srcSystem() == 1)
+        assert hb.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED, sitl.sim.t_s - t_armed
+    c.recv("HEARTBEAT", timeout=5,
+           condition=lambda m: not m.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED)
+    assert 9.5 <= sitl.sim.t_s - t_armed <= 11.5
