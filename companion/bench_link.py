@@ -16,6 +16,7 @@ import time
 
 from .flight import Flight, FlightOptions
 from .mavlink_link import CompanionLink
+from .processes import stop_process
 from .reference import SampledReference, load_trajectory
 from .reference.flight_plan import TakeoffThenTrajectory
 from .run_flight import free_udp_port
@@ -95,8 +96,7 @@ def _measure(rate_hz: float, seconds: float) -> dict:
         flight.run()
     finally:
         link.close()
-        child.terminate()
-        child.wait(10)
+        stop_process(child)
     cycles = flight.cycle[int(rate_hz):]  # after the first second of control
     latency = sorted((t1 - arrival) * 1e6 for arrival, _, t1 in cycles)
     total = sorted((t1 - t0) * 1e6 for _, t0, t1 in cycles)

@@ -21,20 +21,21 @@ from dataclasses import dataclass, field
 
 from pymavlink.dialects.v20 import common as mav
 
-from .allocation import ActuatorAllocation
+from . import autopilot_modes as modes
 from .control import so3
 from .control.types import ReferenceSample
+from .link_quality import RoundTrip, check_round_trip
 from .mavlink_link import CompanionLink
+from .setpoints import SetpointSender
 from .state_ingest import StateTracker
 from .watchdogs import WatchdogLimits, check_command, check_state
 
 log = logging.getLogger(__name__)
 
-PX4_OFFBOARD = 6
-PX4_AUTO, PX4_LOITER, PX4_LAND = 4, 3, 6
-COPTER_GUIDED, COPTER_LOITER, COPTER_LAND = 4, 5, 9
 SAFE_STREAM_S = 1.2  # setpoints streamed before asking for OFFBOARD (PX4 wants > 1 s)
 STATE_STREAM_TIMEOUT_S = 0.5  # wall time without an attitude sample while in control
+TIMESYNC_PERIOD_S = 0.05  # the link's round trip is measured at 20 Hz throughout
+COMMAND_TRIES, COMMAND_TIMEOUT_S = 5, 5.0  # a lossy link drops commands and acks alike
 
 
 class FlightRefused(RuntimeError):
@@ -75,7 +76,7 @@ class Flight:
         self.reference_factory = reference_factory  # (pos, yaw) -> (plan, SampledReference)
         self.options = options
         self.on_step = on_step  # callback(state, sample, cmd, truth) for logs and metrics
-        self.allocation = ActuatorAllocation(vehicle)
+        self.setpoints = SetpointSender(link, vehicle, options.target_system)
         self.tracker = StateTracker()
         self.ap = AutopilotInfo()
         self.output = options.output
@@ -93,6 +94,11 @@ class Flight:
         self.on_status = on_status  # callback(one-line status), about once a second
         self._last_status, self._status_steps = time.monotonic(), 0
         self.last_error_m = float("nan")
+        self.round_trip = RoundTrip()
+        self._last_timesync_wall = 0.0
+        self._previous_step_t: float | None = None
+        self._round_trips_before_control = 0
+        self.round_trip_stats: dict = {}  # in control, filled at the hand-back
 
     # --- message pump ---------------------------------------------------------------------
 
@@ -118,6 +124,7 @@ class Flight:
             if self.interrupted and self.phase != "handback":  # the hand-back itself runs on
                 raise KeyboardInterrupt
             self.link.heartbeat_if_due()
+            self._timesync_if_due()
             self._status_if_due()
             batch = self.link.receive(min(0.05, max(deadline - time.monotonic(), 0.0)))
             # control runs on the newest attitude sample only: older ones in the same batch
@@ -160,8 +167,24 @@ class Flight:
             self._pending_acks[msg.command] = msg
         elif kind == "PARAM_VALUE":
             self._pending_acks[("param", msg.param_id)] = msg
+        elif kind == "TIMESYNC":
+            if msg.tc1 != 0 and self.round_trip.reply(msg.ts1, time.monotonic_ns()) and \
+                    self.phase == "control" and not self.stop_reason:
+                why = check_round_trip(self.round_trip, self.output,
+                                       self.options.limits.max_round_trip_s(self.output),
+                                       before_control=False)
+                if why:
+                    self.stop_reason = f"watchdog: {why}"
         elif kind == "STATUSTEXT":
             log.info("autopilot: %s", msg.text)
+
+    def _timesync_if_due(self) -> None:
+        now = time.monotonic()
+        if self.ap.kind == "unknown" or now - self._last_timesync_wall < TIMESYNC_PERIOD_S:
+            return
+        self._last_timesync_wall = now
+        self.link.send(self.link.mav.timesync_encode(
+            0, self.round_trip.request(time.monotonic_ns())))
 
     def _heartbeat(self, msg) -> None:
         ap = self.ap
@@ -170,7 +193,12 @@ class Flight:
         ap.armed = bool(msg.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED)
         ap.custom_mode = msg.custom_mode
         ap.last_heartbeat_wall = time.monotonic()
-        if self.phase == "control" and not self._in_control_mode() and not self.stop_reason:
+        if self.phase != "control" or self.stop_reason:
+            return
+        if not ap.armed:
+            self.stop_reason = ("the vehicle disarmed (the pilot, a kill switch or an "
+                                "autopilot failsafe): stopped commanding")
+        elif not self._in_control_mode():
             self.stop_reason = (f"the autopilot left {self._control_mode_name()} (someone "
                                 "took over): stopped commanding")
 
@@ -196,24 +224,16 @@ class Flight:
     # --- modes ------------------------------------------------------------------------------
 
     def _control_mode_name(self) -> str:
-        return "OFFBOARD" if self.ap.kind == "px4" else "GUIDED"
+        return modes.control_mode_name(self.ap.kind)
 
     def _mode_label(self) -> str:
-        c = self.ap.custom_mode
-        if self.ap.kind == "px4":
-            main, sub = (c >> 16) & 0xFF, (c >> 24) & 0xFF
-            names = {3: "Position", 6: "Offboard", 2: "Altitude", 1: "Manual", 7: "Stabilized"}
-            auto = {2: "Takeoff", 3: "Hold", 4: "Mission", 5: "Return", 6: "Land"}
-            return auto.get(sub, f"Auto {sub}") if main == 4 else names.get(main, f"mode {main}")
-        return {4: "GUIDED", 5: "LOITER", 9: "LAND", 20: "GUIDED_NOGPS", 0: "STABILIZE",
-                2: "ALT_HOLD", 6: "RTL"}.get(c, f"mode {c}")
+        return modes.mode_name(self.ap.kind, self.ap.custom_mode)
 
     def _in_control_mode(self) -> bool:
-        if self.ap.kind == "px4":
-            return (self.ap.custom_mode >> 16) & 0xFF == PX4_OFFBOARD
-        return self.ap.custom_mode == COPTER_GUIDED
+        return modes.in_control_mode(self.ap.kind, self.ap.custom_mode)
 
-    def _command(self, command: int, *params, timeout_s: float = 3.0, tries: int = 3) -> int:
+    def _command(self, command: int, *params, timeout_s: float = COMMAND_TIMEOUT_S,
+                 tries: int = COMMAND_TRIES) -> int:
         """COMMAND_LONG with retries (confirmation counting up, as the command protocol
         has it: a lossy serial link can drop a frame); returns the ack's result."""
         p = list(params) + [0.0] * (7 - len(params))
@@ -244,34 +264,18 @@ class Flight:
             self._send_hold()
 
     def _send_hold(self) -> None:
-        """A setpoint that holds the current state, so the switch makes no jump: no thrust on
-        the ground; in the air, hover thrust at the current attitude."""
-        st = self.tracker
         airborne = self.ap.landed_state in (mav.MAV_LANDED_STATE_IN_AIR,
                                             mav.MAV_LANDED_STATE_TAKEOFF,
                                             mav.MAV_LANDED_STATE_LANDING)
-        thrust = self.allocation.thrust_to_normalized(self.vehicle.weight_N) if airborne else 0.0
-        if self.output == "actuator":
-            self._send_actuator((0.0, 0.0, 0.0, thrust))
-        else:
-            q = so3.rotation_to_quaternion(st.R_body_to_ned)
-            self._send_attitude(q, (0.0, 0.0, 0.0), thrust)
-
-    def _send_actuator(self, controls) -> None:
-        self.link.send(self.link.mav.set_actuator_control_target_encode(
-            int(self.tracker.att_t_s * 1e6), 0, self.options.target_system, 1,
-            [*controls, 0.0, 0.0, 0.0, 0.0]))
-
-    def _send_attitude(self, q, rates, thrust: float) -> None:
-        self.link.send(self.link.mav.set_attitude_target_encode(
-            int(self.tracker.att_t_s * 1e3) & 0xFFFFFFFF, self.options.target_system, 1, 0,
-            list(q), rates[0], rates[1], rates[2], thrust))
+        self.setpoints.hold(self.output, self.tracker.att_t_s, self.tracker.R_body_to_ned,
+                            airborne)
 
     def _control_step(self) -> None:
         state = self.tracker.state()
         t_ref = state.t_s - self.t_control_start
         why = check_state(self.options.limits, state, self.tracker.pos_t_s,
-                          max(state.t_s, self.tracker.pos_t_s))
+                          max(state.t_s, self.tracker.pos_t_s), self._previous_step_t)
+        self._previous_step_t = state.t_s
         if why:
             self.stop_reason = f"watchdog: {why}"
             return
@@ -295,12 +299,7 @@ class Flight:
         if why:
             self.stop_reason = f"watchdog: {why}"
             return
-        if self.output == "actuator":
-            self._send_actuator(self.allocation.to_controls(cmd.thrust_N, cmd.moment_frd_Nm))
-        else:
-            q = so3.rotation_to_quaternion(cmd.R_d)
-            self._send_attitude(q, cmd.omega_d_frd_rad_s,
-                                self.allocation.thrust_to_normalized(max(cmd.thrust_N, 0.0)))
+        self.setpoints.command(self.output, state.t_s, cmd)
         self.steps += 1
         truth = self.plan.derivatives(t_ref)
         x, tp = state.pos_ned_m, truth.pos_ned_m
@@ -317,6 +316,7 @@ class Flight:
             self._connect()
             self._take_control()
             self.phase = "control"
+            self._round_trips_before_control = len(self.round_trip.history_s)
             self._say(f"tracking with {self.controller.name} ({self.output} output)")
             self._pump(math.inf, lambda: self.stop_reason is not None)
         except KeyboardInterrupt:
@@ -336,8 +336,14 @@ class Flight:
             raise FlightRefused(f"no autopilot HEARTBEAT from system {o.target_system} on "
                                 f"{self.link.url} within 10 s: check the URL, baud rate and "
                                 f"--target-system{signing}")
-        self._command(mav.MAV_CMD_REQUEST_MESSAGE, mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
-        self._pump(1.0, lambda: self.ap.version != (0, 0, 0))
+        for _ in range(COMMAND_TRIES):  # the message itself can be lost after its ack
+            self._command(mav.MAV_CMD_REQUEST_MESSAGE, mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
+            if self._pump(1.0, lambda: self.ap.version != (0, 0, 0)):
+                break
+        else:
+            raise FlightRefused(f"no AUTOPILOT_VERSION after {COMMAND_TRIES} requests: the "
+                                "output cannot be chosen without the autopilot's version; "
+                                "check the link's loss")
         self._say(f"autopilot: {self.ap.kind} {'.'.join(map(str, self.ap.version))}")
         self._choose_output()
         interval = 1e6 / o.rate_hz
@@ -379,6 +385,12 @@ class Flight:
         self.phase = "stream"
         t0 = self.tracker.att_t_s
         self._pump(10.0, lambda: self.tracker.att_t_s - t0 >= SAFE_STREAM_S)
+        self._pump(2.0, lambda: len(self.round_trip.samples_s) >= 10)  # enough to judge by
+        why = check_round_trip(self.round_trip, self.output,
+                               o.limits.max_round_trip_s(self.output), before_control=True)
+        if why:
+            raise FlightRefused(why)
+        self._say(f"link: {self.round_trip.summary()}")
         if not self.ap.armed:
             if not o.arm:
                 raise FlightRefused("the vehicle is disarmed: pass --arm to let the companion "
@@ -388,11 +400,19 @@ class Flight:
             if result != mav.MAV_RESULT_ACCEPTED:
                 raise FlightRefused(f"arming refused (result {result}): check the autopilot's "
                                     "pre-arm messages (landed, estimator, mode)")
+            if not self._pump(2.0, lambda: self.ap.armed):
+                raise FlightRefused("arming was acknowledged but no heartbeat shows the "
+                                    "vehicle armed within 2 s: check the link's loss and the "
+                                    "autopilot's messages")
         self.phase = "mode"
-        result = self._set_mode((PX4_OFFBOARD, 0), COPTER_GUIDED)
+        result = self._set_mode((modes.PX4_OFFBOARD, 0), modes.COPTER_GUIDED)
         if result != mav.MAV_RESULT_ACCEPTED or not self._pump(2.0, self._in_control_mode):
             raise FlightRefused(f"{self._control_mode_name()} refused (result {result}): check "
                                 "that setpoints reach the autopilot and its offboard settings")
+        if not self.ap.armed:  # e.g. disarmed by the autopilot while commands were retried
+            raise FlightRefused(f"the vehicle is disarmed in {self._control_mode_name()}: "
+                                "the autopilot disarmed it (pre-flight auto-disarm?); check "
+                                "its messages and the link's loss, then start again")
         st = self.tracker.state()
         yaw = so3.rotation_to_euler(st.R_body_to_ned)[2]
         self.plan, self.reference = self.reference_factory(st.pos_ned_m, yaw)
@@ -401,14 +421,17 @@ class Flight:
 
     def _hand_back(self) -> None:
         """Stop commanding; ask the autopilot to hold (or land); follow the landing if asked."""
+        if self.phase == "control":  # the link as the controller had it
+            self.round_trip_stats = self.round_trip.stats_ms(self._round_trips_before_control)
         self.phase = "handback"
         self._say(f"handing control back: {self.stop_reason}")
         if self.ap.kind == "unknown" or not self.ap.armed:
             return
         land = self.options.land_at_end
         try:
-            result = self._set_mode((PX4_AUTO, PX4_LAND if land else PX4_LOITER),
-                                    COPTER_LAND if land else COPTER_LOITER)
+            px4_sub = modes.PX4_LAND if land else modes.PX4_LOITER
+            result = self._set_mode((modes.PX4_AUTO, px4_sub),
+                                    modes.COPTER_LAND if land else modes.COPTER_LOITER)
             self._say(f"autopilot mode {'Land' if land else 'Hold'}: "
                       f"{'accepted' if result == 0 else f'refused ({result})'}")
             if land and result == 0:

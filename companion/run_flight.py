@@ -19,6 +19,7 @@ from .control import so3
 from .control_log import ControlLogWriter
 from .flight import Flight, FlightOptions, FlightRefused
 from .mavlink_link import CompanionLink
+from .processes import stop_process
 from .reference import SampledReference
 from .reference.flight_plan import TakeoffThenTrajectory
 from .reference.live_target import LiveTarget
@@ -131,6 +132,7 @@ def run_flight(url: str, baud: int, vehicle, gains, trajectory, options: FlightO
         map(str, flight.ap.version)), "output": flight.output, "end_reason": reason,
         **metrics.summary(controller), "wall_time_s": time.perf_counter() - wall0,
         "diverged": reason.startswith("watchdog"), "skipped_samples": flight.skipped_samples,
+        **(flight.round_trip_stats or flight.round_trip.stats_ms()),
         "tlog": str(tlog_path),
         "control_log": str(control_path), "events": flight.events}
     return RunResult(summary, tlog_path, control_path)
@@ -170,11 +172,7 @@ def run_demo(vehicle, gains, trajectory, log_dir: Path, autopilot: str = "px4",
                           options, log_dir, signing_key=key, require_signing=key is not None,
                           on_status=on_status)
     finally:
-        child.send_signal(signal.SIGTERM)
-        try:
-            child.wait(10)
-        except subprocess.TimeoutExpired:
-            child.kill()
+        stop_process(child)
 
 
 def _set_ardupilot_thrust_mode(port: int, key: bytes | None = None) -> None:

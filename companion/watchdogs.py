@@ -7,11 +7,13 @@ setpoints at once and hands the vehicle back to the autopilot (``Handover``).
 | --- | --- | --- |
 | stale attitude | newest attitude older than 50 ms (vehicle time) at a control step | hand back |
 | stale position | newest position older than 200 ms | hand back |
+| state gap | 250 ms of vehicle time between two control steps | hand back |
+| slow link | TIMESYNC round trip, median of 5, over 15 ms (actuator) or 100 ms | hand back |
 | non-finite | NaN or inf in the state or in a command | hand back, nothing is sent |
 | tilt | tilt beyond 70 degrees | hand back |
 | box | position outside +-100 m north/east, 0 to 50 m up | hand back |
 | mode taken over | the autopilot left OFFBOARD / GUIDED | stop commanding at once |
-| link loss | no autopilot HEARTBEAT for 1.5 s (wall) | stop; the autopilot's own failsafe acts |
+| link loss | no autopilot HEARTBEAT for 3.5 s (wall; 3 missed) | stop; the autopilot fails safe |
 | reference | the reference ended or failed | hand back |
 """
 
@@ -31,11 +33,24 @@ class WatchdogLimits:
     box_north_east_m: float = 100.0
     box_up_m: float = 50.0
     box_down_m: float = 1.0  # below home (z > +1 m): something is wrong
-    link_loss_s: float = 1.5
+    link_loss_s: float = 3.5
+    state_gap_s: float = 0.25
+    # the link's round trip (TIMESYNC): before taking control its 90 % quantile, in flight
+    # the median of the last 5; actuator output closes the rate loop over the link
+    max_round_trip_actuator_s: float = 0.015
+    max_round_trip_attitude_s: float = 0.1
+
+    def max_round_trip_s(self, output: str) -> float:
+        return self.max_round_trip_actuator_s if output == "actuator" \
+            else self.max_round_trip_attitude_s
 
 
 def check_state(limits: WatchdogLimits, state: VehicleState, position_t_s: float,
-                now_t_s: float) -> str | None:
+                now_t_s: float, previous_step_t_s: float | None = None) -> str | None:
+    if previous_step_t_s is not None and state.t_s - previous_step_t_s > limits.state_gap_s:
+        return (f"state gap: no attitude sample for {1e3 * (state.t_s - previous_step_t_s):.0f}"
+                f" ms of vehicle time (limit {1e3 * limits.state_gap_s:.0f} ms); the vehicle "
+                "flew its last setpoint meanwhile")
     if now_t_s - state.t_s > limits.stale_attitude_s:
         return (f"stale attitude: newest sample {1e3 * (now_t_s - state.t_s):.0f} ms old "
                 f"(limit {1e3 * limits.stale_attitude_s:.0f} ms)")

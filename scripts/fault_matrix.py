@@ -17,7 +17,6 @@ import argparse
 import datetime
 import json
 import os
-import signal
 import socket
 import subprocess
 import sys
@@ -33,34 +32,40 @@ from pymavlink import mavutil  # noqa: E402
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from fault_proxy import FaultProxy, FaultSpec  # noqa: E402
 
+from companion.autopilot_modes import in_control_mode, mode_name  # noqa: E402
+from companion.processes import stop_process  # noqa: E402
+
 PY = sys.executable
 ROOT = Path(__file__).resolve().parents[1]
 CUT_AT_S = 8.0  # seconds after the vehicle entered OFFBOARD
 
-MATRIX = [
-    ("none", FaultSpec()),
-    ("1 % loss", FaultSpec(loss=0.01, seed=1)),
-    ("5 % loss", FaultSpec(loss=0.05, seed=2)),
-    ("20 % loss", FaultSpec(loss=0.20, seed=3)),
-    ("10 ms jitter", FaultSpec(jitter_ms=10, seed=4)),
-    ("30 ms jitter", FaultSpec(jitter_ms=30, seed=5)),
-    ("50 ms jitter", FaultSpec(jitter_ms=50, seed=6)),
-    ("5 % duplication", FaultSpec(duplicate=0.05, seed=7)),
-    ("0.5 s burst at t = 5 s", FaultSpec(cut_start_s=5.0, cut_end_s=5.5)),
-    (f"cut link at t = {CUT_AT_S:g} s", FaultSpec(cut_start_s=CUT_AT_S)),
+ATT = ("--output", "attitude")
+RAISED = ("--max-round-trip-ms", "100")  # past the refusal, to measure what it prevents
+MATRIX = [  # (name, fault, extra companion arguments); actuator output unless named
+    ("none", FaultSpec(), ()),
+    ("1 % loss", FaultSpec(loss=0.01, seed=1), ()),
+    ("5 % loss", FaultSpec(loss=0.05, seed=2), ()),
+    ("20 % loss", FaultSpec(loss=0.20, seed=3), ()),
+    ("10 ms delay each way", FaultSpec(delay_ms=10), ()),
+    ("10 ms delay each way, limit raised", FaultSpec(delay_ms=10), RAISED),
+    ("12.5 ms delay each way, limit raised", FaultSpec(delay_ms=12.5), RAISED),
+    ("15 ms delay each way, limit raised", FaultSpec(delay_ms=15), RAISED),
+    ("15 ms delay each way, attitude output", FaultSpec(delay_ms=15), ATT),
+    ("10 ms jitter", FaultSpec(jitter_ms=10, seed=4), ()),
+    ("10 ms jitter, limit raised", FaultSpec(jitter_ms=10, seed=4), RAISED),
+    ("30 ms jitter", FaultSpec(jitter_ms=30, seed=5), ()),
+    ("30 ms jitter, limit raised", FaultSpec(jitter_ms=30, seed=5), RAISED),
+    ("30 ms jitter, attitude output", FaultSpec(jitter_ms=30, seed=5), ATT),
+    ("50 ms jitter, attitude output", FaultSpec(jitter_ms=50, seed=6), ATT),
+    ("5 % duplication", FaultSpec(duplicate=0.05, seed=7), ()),
+    ("5 % reordering", FaultSpec(reorder=0.05, seed=8), ()),
+    ("0.2 s burst at t = 5 s", FaultSpec(cut_start_s=5.0, cut_end_s=5.2), ()),
+    ("0.5 s burst at t = 5 s", FaultSpec(cut_start_s=5.0, cut_end_s=5.5), ()),
+    (f"cut link at t = {CUT_AT_S:g} s", FaultSpec(cut_start_s=CUT_AT_S), ()),
 ]
 QUICK = ("none", "5 % loss", f"cut link at t = {CUT_AT_S:g} s")
 
-AUTO_SUB = {1: "Ready", 2: "Takeoff", 3: "Hold", 4: "Mission", 5: "RTL", 6: "Land"}
-MAIN = {1: "Manual", 2: "Altitude", 3: "Position", 5: "Acro", 6: "Offboard", 7: "Stabilized"}
 LANDED = {0: "unknown", 1: "on ground", 2: "in air", 3: "taking off", 4: "landing"}
-
-
-def px4_mode(custom_mode: int) -> str:
-    main, sub = (custom_mode >> 16) & 0xFF, (custom_mode >> 24) & 0xFF
-    if main == 4:
-        return AUTO_SUB.get(sub, f"Auto/{sub}")
-    return MAIN.get(main, f"{main}/{sub}")
 
 
 def free_udp_port() -> int:
@@ -94,7 +99,7 @@ class Gcs:
             if msg.get_type() == "HEARTBEAT" and msg.get_srcComponent() == 1:
                 self.custom_mode = msg.custom_mode
                 self.armed = bool(msg.base_mode & mavutil.mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
-                if self.offboard_at is None and (msg.custom_mode >> 16) & 0xFF == 6:
+                if self.offboard_at is None and in_control_mode("px4", msg.custom_mode):
                     self.offboard_at = time.monotonic()
                     if self.on_offboard:
                         self.on_offboard()
@@ -102,23 +107,13 @@ class Gcs:
                 self.landed = msg.landed_state
 
     def state(self) -> dict:
-        return {"mode": px4_mode(self.custom_mode) if self.custom_mode is not None else "?",
+        return {"mode": mode_name("px4", self.custom_mode) if self.custom_mode is not None else "?",
                 "armed": self.armed, "landed": LANDED.get(self.landed, str(self.landed))}
 
     def close(self):
         self._halt.set()
         self._thread.join(1)
         self.conn.close()
-
-
-def stop(proc: subprocess.Popen) -> None:
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGTERM)
-        try:
-            proc.wait(10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait(5)
 
 
 def logs_complete(summary: dict) -> str:
@@ -142,7 +137,8 @@ def logs_complete(summary: dict) -> str:
     return "yes" if not problems else "no: " + "; ".join(problems)
 
 
-def fly(name: str, spec: FaultSpec, log_root: Path, settle_s: float = 4.0) -> dict:
+def fly(name: str, spec: FaultSpec, log_root: Path, settle_s: float = 4.0,
+        extra: tuple[str, ...] = ()) -> dict:
     p_proxy, p_comp, p_gcs = free_udp_port(), free_udp_port(), free_udp_port()
     log_dir = log_root / name.replace(" ", "_").replace("%", "pc").replace("=", "")
     log_dir.mkdir(parents=True, exist_ok=True)
@@ -155,14 +151,14 @@ def fly(name: str, spec: FaultSpec, log_root: Path, settle_s: float = 4.0) -> di
     comp = subprocess.Popen(
         [PY, "-m", "companion.cli.main", "run", "--json", "--connect",
          f"udpin:127.0.0.1:{p_comp}", "--arm", "--land-at-end", "--reference", "circle",
-         "--duration", "10", "--log-dir", str(log_dir)],
+         "--duration", "10", "--log-dir", str(log_dir), *extra],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     row = {"fault": name}
     try:
         try:
             out, err = comp.communicate(timeout=120)
         except subprocess.TimeoutExpired:
-            stop(comp)
+            stop_process(comp)
             out, err = comp.communicate()
             err = "companion timed out\n" + (err or "")
         lines = out.strip().splitlines()
@@ -175,18 +171,20 @@ def fly(name: str, spec: FaultSpec, log_root: Path, settle_s: float = 4.0) -> di
         time.sleep(settle_s)  # the vehicle's own failsafe / landing settles
         row.update(gcs.state())
         if summary:
-            row.update(end_reason=summary.get("end_reason"),
+            row.update(end_reason=summary.get("end_reason"), output=summary.get("output"),
+                       round_trip=summary.get("round_trip_p90_ms"),
                        rms=summary.get("rms_position_error_m"),
                        max=summary.get("max_position_error_m"),
                        skipped=summary.get("skipped_samples"), logs=logs_complete(summary))
         else:
             tail = (err or "").strip().splitlines()
             row.update(end_reason=f"exit {comp.returncode}: " + (tail[-1] if tail else "?"),
-                       rms=None, max=None, skipped=None, logs="no summary")
+                       output=None, round_trip=None, rms=None, max=None, skipped=None,
+                       logs="no summary")
         row["proxy"] = proxy.counters
     finally:
-        stop(comp)
-        stop(sitl)
+        stop_process(comp)
+        stop_process(sitl)
         gcs.close()
         proxy.stop()
     return row
@@ -197,16 +195,37 @@ def _num(x, fmt="{:.3f}"):
 
 
 def table(rows: list[dict]) -> str:
-    head = ("| fault | companion end reason | rms error [m] | max error [m] | skipped samples "
-            "| final mode | armed | landed | logs complete | proxy dropped / duplicated / "
-            "delayed |\n" + "|---" * 10 + "|\n")
+    head = ("| fault | output | round trip 90 % [ms] | companion end reason | rms error [m] "
+            "| max error [m] | skipped samples | final mode | armed | landed | logs complete "
+            "| proxy dropped / duplicated / delayed |\n" + "|---" * 12 + "|\n")
     body = ""
     for r in rows:
         c = r["proxy"]
-        body += (f"| {r['fault']} | {r['end_reason']} | {_num(r['rms'])} | {_num(r['max'])} "
+        body += (f"| {r['fault']} | {r['output'] or '-'} | {_num(r['round_trip'], '{:.1f}')} "
+                 f"| {r['end_reason']} | {_num(r['rms'])} | {_num(r['max'])} "
                  f"| {_num(r['skipped'], '{}')} | {r['mode']} | {r['armed']} | {r['landed']} "
                  f"| {r['logs']} | {c['dropped']} / {c['duplicated']} / {c['delayed']} |\n")
     return head + body
+
+
+def summary(rows: list[dict]) -> str:
+    """What the table says, in a few sentences."""
+    flew = [r for r in rows if r["rms"] is not None or r["logs"] != "no summary"]
+    refused = [r for r in rows if r["logs"] == "no summary"]
+    ended = [r for r in flew if str(r["end_reason"]).startswith("reference ended")]
+    stopped = [r for r in flew if r not in ended]
+    worst = max((r["rms"] for r in ended if r["rms"] is not None), default=float("nan"))
+    safe = [r for r in rows if not r["armed"] or r["mode"] in ("Hold", "Land")]
+    landed = sum(1 for r in rows if r["landed"] == "on ground" and not r["armed"])
+    complete = sum(1 for r in flew if r["logs"] == "yes")
+    return (f"**Summary.** {len(rows)} flights. {len(ended)} flew the reference to its end "
+            f"(RMS error at most {100 * worst:.1f} cm); {len(stopped)} were stopped by a "
+            f"watchdog or the stream check ({'; '.join(r['fault'] for r in stopped) or '-'}); "
+            f"{len(refused)} were refused before anything armed, the link too slow for "
+            f"actuator output ({'; '.join(r['fault'] for r in refused) or '-'}). "
+            f"{len(safe)} of {len(rows)} ended in the autopilot's hands ({landed} on the ground "
+            f"and disarmed, the rest holding in the air in its failsafe), and the logs were "
+            f"complete in {complete} of the {len(flew)} that flew.\n\n")
 
 
 def main(argv=None) -> int:
@@ -219,9 +238,9 @@ def main(argv=None) -> int:
     rows = []
     with tempfile.TemporaryDirectory(prefix="fault-matrix-") as tmp:
         log_root = Path(a.log_dir or tmp)
-        for name, spec in matrix:
+        for name, spec, extra in matrix:
             t0 = time.monotonic()
-            row = fly(name, spec, log_root)
+            row = fly(name, spec, log_root, extra=extra)
             print(f"{name}: {row['end_reason']} -> {row['mode']} "
                   f"({time.monotonic() - t0:.0f} s)", flush=True)
             rows.append(row)
@@ -237,8 +256,17 @@ def main(argv=None) -> int:
         "companion exits. Faults apply to both directions from the proxy's start; the burst "
         f"and the cut are timed from the vehicle entering Offboard. Seeded (numpy), but a "
         "realtime flight over UDP is not bit-reproducible: expect small differences.\n\n"
-        "'logs complete': the control log has one row per control step and the tlog reads "
-        "back with pymavlink.\n\n" + table(rows))
+        "'output': actuator (SET_ACTUATOR_CONTROL_TARGET, the companion closes the attitude "
+        "and rate loops over the link; the PX4 1.13 profile's default) or attitude "
+        "(`--output attitude`). 'round trip 90 %': the link's TIMESYNC round trip while in "
+        "control (a refusal gives its own figures in the end reason). Before taking control the "
+        "companion refuses actuator output when that round trip's 90 % quantile exceeds 15 ms "
+        "(100 ms for attitude output): those rows end before anything arms, the vehicle on "
+        "the ground in Hold. 'limit raised' rows pass `--max-round-trip-ms 100` to fly past "
+        "the refusal and show what it prevents. The errors are over tracking time t >= 5 s, as "
+        "in `companion sim`: nan where the flight ended before that. 'logs complete': the "
+        "control log has one row per control step and the tlog reads back with "
+        "pymavlink.\n\n" + summary(rows) + table(rows))
     Path(a.out).write_text(doc)
     print(doc)
     return 0

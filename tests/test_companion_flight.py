@@ -3,16 +3,14 @@ in lockstep; tracking against companion sim, and the safety paths."""
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import signal
-import subprocess
-import sys
 import threading
 import time
 
 import pytest
+from flight_harness import HOLD, companion, finish, flying, start_sitl, stop
 from pymavlink import mavutil
 from sitl_harness import Client, free_udp_port, mav
 
@@ -20,37 +18,6 @@ from companion.gains_file import load_gains
 from companion.reference import load_trajectory
 from companion.sim import SimConfig, run_simulation
 from sitl_model.vehicle import load_vehicle
-
-PY = sys.executable
-HOLD = (4 << 16) | (3 << 24)  # PX4 AUTO.LOITER
-
-
-def start_sitl(*args, ports=()):
-    links = [a for p in ports for a in ("--listen", f"udpout:127.0.0.1:{p}")]
-    return subprocess.Popen([PY, "-m", "sitl_model.cli", "--clock", "lockstep",
-                             "--loop-rate", "250", *links, *args],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-
-
-def companion(*args, tmp_path):
-    return subprocess.Popen([PY, "-m", "companion.cli.main", "run", "--json",
-                             "--log-dir", str(tmp_path), *args],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-
-
-def finish(proc, timeout=120):
-    out, err = proc.communicate(timeout=timeout)
-    summary = json.loads(out.strip().splitlines()[-1]) if out.strip() else None
-    return proc.returncode, summary, err
-
-
-def stop(proc):
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGTERM)
-        try:
-            proc.wait(10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
 
 
 def sim_rms(reference: str) -> float:
@@ -153,20 +120,8 @@ def test_refusals_say_what_to_check(tmp_path):
         stop(sitl)
 
 
-def _flying(tmp_path, *extra, ports=2):
-    """SITL with a companion link and a ground-station link; the companion in the air."""
-    p_comp, p_gcs = free_udp_port(), free_udp_port()
-    gcs = Client(p_gcs)
-    sitl = start_sitl(*extra, ports=[p_comp, p_gcs])
-    proc = companion("--connect", f"udpin:127.0.0.1:{p_comp}", "--arm", "--reference",
-                     "hover", "--duration", "60", tmp_path=tmp_path)
-    gcs.recv("HEARTBEAT", timeout=10, condition=lambda m: (m.custom_mode >> 16) & 0xFF == 6)
-    gcs.recv("LOCAL_POSITION_NED", timeout=20, condition=lambda m: m.z < -1.0)
-    return sitl, proc, gcs
-
-
 def test_operator_takes_over_mid_flight(tmp_path):
-    sitl, proc, gcs = _flying(tmp_path)
+    sitl, proc, gcs, _ = flying(tmp_path)
     try:
         gcs.command(mav.MAV_CMD_DO_SET_MODE, 1, 4, 3)  # the operator switches to Hold
         code, summary, err = finish(proc, timeout=60)
@@ -181,7 +136,7 @@ def test_operator_takes_over_mid_flight(tmp_path):
 
 
 def test_sigint_mid_flight_hands_back(tmp_path):
-    sitl, proc, gcs = _flying(tmp_path)
+    sitl, proc, gcs, _ = flying(tmp_path)
     try:
         proc.send_signal(signal.SIGINT)
         code, summary, err = finish(proc, timeout=60)
@@ -196,7 +151,7 @@ def test_sigint_mid_flight_hands_back(tmp_path):
 
 
 def test_state_stream_stops_and_the_autopilot_fails_safe(tmp_path):
-    sitl, proc, gcs = _flying(tmp_path)
+    sitl, proc, gcs, _ = flying(tmp_path)
     try:
         os.kill(sitl.pid, signal.SIGSTOP)  # the vehicle's stream stops dead
         code, summary, err = finish(proc, timeout=60)
@@ -225,8 +180,8 @@ def test_sitl_restart_under_the_companion(tmp_path):
         code, summary, err = finish(proc, timeout=60)
         assert code == 0, err
         reason = summary["end_reason"]
-        assert any(k in reason for k in ("restarted", "left OFFBOARD", "stream stopped",
-                                          "link lost")), reason
+        assert any(k in reason for k in ("restarted", "disarmed", "left OFFBOARD",
+                                          "stream stopped", "link lost")), reason
     finally:
         stop(proc)
         stop(sitl)
@@ -321,7 +276,7 @@ def test_a_control_rate_the_filters_cannot_integrate_is_refused_before_anything_
 
 
 def test_kill_9_mid_flight_leaves_complete_logs_and_the_failsafe_takes_over(tmp_path):
-    sitl, proc, gcs = _flying(tmp_path)
+    sitl, proc, gcs, _ = flying(tmp_path)
     try:
         time.sleep(2.0)
         proc.kill()  # SIGKILL: no hand-back, no cleanup

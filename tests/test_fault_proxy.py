@@ -3,21 +3,15 @@ receiver the companion."""
 
 from __future__ import annotations
 
-import importlib.util
 import socket
 import struct
-import sys
 import threading
 import time
-from pathlib import Path
 
 import pytest
+from flight_harness import load_fault_proxy
 
-_PATH = Path(__file__).resolve().parents[1] / "scripts" / "fault_proxy.py"
-_spec = importlib.util.spec_from_file_location("fault_proxy", _PATH)
-fault_proxy = importlib.util.module_from_spec(_spec)
-sys.modules["fault_proxy"] = fault_proxy
-_spec.loader.exec_module(fault_proxy)
+fault_proxy = load_fault_proxy()
 FaultProxy, FaultSpec = fault_proxy.FaultProxy, fault_proxy.FaultSpec
 
 

@@ -7,6 +7,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import sys
@@ -134,6 +135,10 @@ def build_parser() -> argparse.ArgumentParser:
                      help="the autopilot's MAVLink system id (default 1)")
     run.add_argument("--rate", type=_positive(), default=250.0, metavar="HZ",
                      help="control rate: attitude samples asked for at this rate (default 250)")
+    run.add_argument("--max-round-trip-ms", type=_positive(), default=None, metavar="MS",
+                     help="the link's round trip allowed (TIMESYNC; default 15 for actuator, "
+                          "100 for attitude output): raise it only for a link whose delay "
+                          "this vehicle's loops are known to tolerate (docs/real-vehicle.md)")
     run.set_defaults(handler=_cmd_run)
 
     demo = sub.add_parser(
@@ -390,6 +395,13 @@ def _cmd_run(args) -> int:
                             takeoff_altitude_m=args.takeoff_altitude,
                             anchor_to_vehicle=args.anchor == "vehicle",
                             match_heading=args.match_heading)
+    if args.max_round_trip_ms is not None:
+        if args.max_round_trip_ms > 1000.0:
+            raise ValueError(f"--max-round-trip-ms must be in (0, 1000] ms, got "
+                             f"{args.max_round_trip_ms:g}")
+        limit_s = args.max_round_trip_ms / 1000.0
+        options.limits = dataclasses.replace(options.limits, max_round_trip_actuator_s=limit_s,
+                                             max_round_trip_attitude_s=limit_s)
     key = None
     if args.signing_key is not None:
         from ..signing import load_key

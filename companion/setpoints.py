@@ -1,0 +1,45 @@
+"""The setpoints the companion sends: actuator (SET_ACTUATOR_CONTROL_TARGET) or attitude
+(SET_ATTITUDE_TARGET), each stamped with the vehicle time of the state it answers, so the
+autopilot can drop one that arrives after a newer one."""
+
+from __future__ import annotations
+
+from .allocation import ActuatorAllocation
+from .control import so3
+from .control.types import Command
+
+
+class SetpointSender:
+    def __init__(self, link, vehicle, target_system: int):
+        self.link = link
+        self.allocation = ActuatorAllocation(vehicle)
+        self.hover_thrust = self.allocation.thrust_to_normalized(vehicle.weight_N)
+        self.target_system = target_system
+
+    def hold(self, output: str, t_s: float, R_body_to_ned, airborne: bool) -> None:  # noqa: N803
+        """A setpoint that holds the current state, so the switch makes no jump: no thrust
+        on the ground; in the air, hover thrust at the current attitude."""
+        thrust = self.hover_thrust if airborne else 0.0
+        if output == "actuator":
+            self.actuator(t_s, (0.0, 0.0, 0.0, thrust))
+        else:
+            self.attitude(t_s, so3.rotation_to_quaternion(R_body_to_ned), (0.0, 0.0, 0.0),
+                          thrust)
+
+    def command(self, output: str, t_s: float, cmd: Command) -> None:
+        """The controller's command: moments and thrust mixed to normalised actuator
+        controls, or R_d, Omega_d and the normalised thrust (never below 0)."""
+        if output == "actuator":
+            self.actuator(t_s, self.allocation.to_controls(cmd.thrust_N, cmd.moment_frd_Nm))
+        else:
+            self.attitude(t_s, so3.rotation_to_quaternion(cmd.R_d), cmd.omega_d_frd_rad_s,
+                          self.allocation.thrust_to_normalized(max(cmd.thrust_N, 0.0)))
+
+    def actuator(self, t_s: float, controls) -> None:
+        self.link.send(self.link.mav.set_actuator_control_target_encode(
+            int(t_s * 1e6), 0, self.target_system, 1, [*controls, 0.0, 0.0, 0.0, 0.0]))
+
+    def attitude(self, t_s: float, q, rates, thrust: float) -> None:
+        self.link.send(self.link.mav.set_attitude_target_encode(
+            int(t_s * 1e3) & 0xFFFFFFFF, self.target_system, 1, 0, list(q), rates[0],
+            rates[1], rates[2], thrust))
