@@ -88,6 +88,8 @@ def test_sim_cli_json_and_log(tmp_path, capsys):
     (["sim", "--vehicle", "nope"], "not a file and not a built-in vehicle"),
     (["sim", "--reference", "missing.yaml"], "file not found"),
     (["sim", "--gains", "nope"], "built-in gain"),
+    (["run", "--connect", "udpin:127.0.0.1:9", "--max-round-trip-ms", "2000"],
+     "--max-round-trip-ms must be in (0, 1000] ms"),  # refused before the link is opened
 ])
 def test_cli_bad_input_is_one_clear_line(argv, message, capsys):
     assert main(argv) == 2
