@@ -218,14 +218,14 @@ def summary(rows: list[dict]) -> str:
     safe = [r for r in rows if not r["armed"] or r["mode"] in ("Hold", "Land")]
     landed = sum(1 for r in rows if r["landed"] == "on ground" and not r["armed"])
     complete = sum(1 for r in flew if r["logs"] == "yes")
-    return (f"**Summary.** {len(rows)} flights. {len(ended)} flew the reference to its end "
-            f"(RMS error at most {100 * worst:.1f} cm); {len(stopped)} were stopped by a "
-            f"watchdog or the stream check ({'; '.join(r['fault'] for r in stopped) or '-'}); "
-            f"{len(refused)} were refused before anything armed, the link too slow for "
-            f"actuator output ({'; '.join(r['fault'] for r in refused) or '-'}). "
-            f"{len(safe)} of {len(rows)} ended in the autopilot's hands ({landed} on the ground "
-            f"and disarmed, the rest holding in the air in its failsafe), and the logs were "
-            f"complete in {complete} of the {len(flew)} that flew.\n\n")
+    return (f"**Summary.** {len(rows)} flights. Flew the reference to its end: {len(ended)} "
+            f"(RMS error at most {100 * worst:.1f} cm). Stopped early by a watchdog or the "
+            f"stream check: {len(stopped)} ({'; '.join(r['fault'] for r in stopped) or '-'}). "
+            f"Refused before anything armed, the link too slow for actuator output: "
+            f"{len(refused)} ({'; '.join(r['fault'] for r in refused) or '-'}). Ended in the "
+            f"autopilot's hands: {len(safe)} of {len(rows)} ({landed} on the ground and "
+            f"disarmed, the rest holding in the air in its failsafe). Logs complete: {complete} "
+            f"of the {len(flew)} that flew.\n\n")
 
 
 def main(argv=None) -> int:
