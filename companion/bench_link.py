@@ -49,10 +49,10 @@ class _TimedLink(CompanionLink):
 
 
 class _TimedFlight(Flight):
-    def _dispatch(self, msg):
+    def _dispatch(self, msg, control: bool = True):
         if msg.get_type() == "ATTITUDE_QUATERNION":
             self._arrival = getattr(msg, "_arrival", time.perf_counter())
-        super()._dispatch(msg)
+        super()._dispatch(msg, control)
 
     def _control_step(self):
         t0 = time.perf_counter()
