@@ -114,8 +114,11 @@ class Flight:
         rate = steps / (now - self._last_status)
         self._last_status, self._status_steps = now, self.steps
         mode = self._mode_label()
+        rtt = self.round_trip.quantile(0.5, last=5)
+        rtt_text = f"{1e3 * rtt:5.1f} ms" if rtt is not None else "    - ms"
         self.on_status(f"{self.phase:8} {mode:20} {'armed' if self.ap.armed else 'disarmed':8}"
-                       f" error {self.last_error_m:6.3f} m  loop {rate:5.0f} Hz")
+                       f" error {self.last_error_m:6.3f} m  loop {rate:5.0f} Hz"
+                       f"  round trip {rtt_text}")
 
     def _pump(self, timeout_s: float, until=None) -> bool:
         """Process messages (answering each attitude sample) until ``until()`` or timeout."""
