@@ -18,6 +18,8 @@ os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil  # noqa: E402
 from pymavlink.dialects.v20 import common as mav  # noqa: E402
 
+from .signing import TIMESTAMP_SAVE_PERIOD_S  # noqa: E402
+
 log = logging.getLogger(__name__)
 
 ONBOARD_COMPUTER = 191  # MAV_COMP_ID_ONBOARD_COMPUTER
@@ -53,7 +55,7 @@ class TlogWriter:
 class CompanionLink:
     def __init__(self, url: str, baud: int = 921600, system_id: int = 1,
                  tlog_path: Path | None = None, signing_key: bytes | None = None,
-                 require_signing: bool = False):
+                 require_signing: bool = False, signing_timestamps=None):
         self.url = url
         try:
             self.conn = mavutil.mavlink_connection(
@@ -72,12 +74,15 @@ class CompanionLink:
             self.conn.setup_signing(
                 signing_key, sign_outgoing=True,
                 allow_unsigned_callback=accept_only_radio_status if require_signing
-                else accept_unsigned)
+                else accept_unsigned,
+                initial_timestamp=signing_timestamps.initial() if signing_timestamps else None)
         elif require_signing:
             raise LinkError("--require-signing needs --signing-key")
         self.tlog = TlogWriter(tlog_path) if tlog_path else None
         self.bad_frames = 0
         self._last_heartbeat_sent = 0.0
+        self.signing_timestamps = signing_timestamps if signing_key is not None else None
+        self._last_timestamp_save = time.monotonic()
 
     def send(self, msg) -> None:
         try:
@@ -89,6 +94,10 @@ class CompanionLink:
 
     def heartbeat_if_due(self) -> None:
         now = time.monotonic()
+        if self.signing_timestamps is not None and \
+                now - self._last_timestamp_save >= TIMESTAMP_SAVE_PERIOD_S:
+            self._last_timestamp_save = now
+            self.signing_timestamps.save(self.mav.signing.timestamp)
         if now - self._last_heartbeat_sent >= 1.0:
             self._last_heartbeat_sent = now
             self.send(self.mav.heartbeat_encode(mav.MAV_TYPE_ONBOARD_CONTROLLER,
@@ -120,6 +129,8 @@ class CompanionLink:
             self.conn.select(min(remaining, 0.05))
 
     def close(self) -> None:
+        if self.signing_timestamps is not None:
+            self.signing_timestamps.save(self.mav.signing.timestamp)
         if self.tlog is not None:
             self.tlog.close()
         try:

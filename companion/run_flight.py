@@ -82,7 +82,7 @@ class _Metrics:
 
 def run_flight(url: str, baud: int, vehicle, gains, trajectory, options: FlightOptions,
                log_dir: Path, controller_name: str = "paper",
-               on_status=None, signing_key: bytes | None = None,
+               on_status=None, signing_key: bytes | None = None, signing_timestamps=None,
                require_signing: bool = False) -> RunResult:
     stamp = time.strftime("%Y%m%d-%H%M%S")
     log_dir.mkdir(parents=True, exist_ok=True)
@@ -91,7 +91,7 @@ def run_flight(url: str, baud: int, vehicle, gains, trajectory, options: FlightO
     controller = build_controller(controller_name, vehicle, gains, trajectory, None,
                                   1.0 / options.rate_hz)
     link = CompanionLink(url, baud, options.target_system, tlog_path, signing_key,
-                         require_signing)
+                         require_signing, signing_timestamps)
     writer = ControlLogWriter(control_path)
     metrics = _Metrics(writer, options.takeoff_s, controller)
 
@@ -152,11 +152,13 @@ def run_demo(vehicle, gains, trajectory, log_dir: Path, autopilot: str = "px4",
     ``sitl_ulog``: the SITL also records the flight as a ULog there."""
     port = free_udp_port()
     extra = ["--ulog", str(sitl_ulog)] if sitl_ulog else []
-    key = None
+    key = timestamps = None
     if signing_key_file is not None:
-        from .signing import load_key
+        from .signing import TimestampStore, load_key
 
         key = load_key(signing_key_file)
+        timestamps = TimestampStore.beside(signing_key_file)
+        timestamps.load()
         extra += ["--signing-key", str(signing_key_file)]
     child = subprocess.Popen(
         [sys.executable, "-m", "sitl_model.cli", "--autopilot", autopilot, "--clock",
@@ -169,8 +171,8 @@ def run_demo(vehicle, gains, trajectory, log_dir: Path, autopilot: str = "px4",
         options = FlightOptions(output=output, duration_s=duration_s, arm=True,
                                 land_at_end=True)
         return run_flight(f"udpin:127.0.0.1:{port}", 921600, vehicle, gains, trajectory,
-                          options, log_dir, signing_key=key, require_signing=key is not None,
-                          on_status=on_status)
+                          options, log_dir, signing_key=key, signing_timestamps=timestamps,
+                          require_signing=key is not None, on_status=on_status)
     finally:
         stop_process(child)
 

@@ -68,10 +68,12 @@ def test_a_gap_in_the_state_stream_hands_the_vehicle_back(tmp_path):
         proxy.stop()
 
 
-def _control_rows(path):
+def _control_rows(path, killed=False):
+    """The control log's rows; a log whose writer was killed loses its last, torn, line."""
     lines = path.read_text().splitlines()
     head = lines[0].split(",")
-    return [dict(zip(head, map(float, line.split(",")), strict=True)) for line in lines[1:]]
+    body = lines[1:-1] if killed else lines[1:]
+    return [dict(zip(head, map(float, line.split(",")), strict=True)) for line in body]
 
 
 def _tilt_deg(row) -> float:
@@ -97,7 +99,7 @@ def test_a_restarted_companion_takes_over_a_vehicle_in_the_air_without_a_jump(tm
         assert summary["end_reason"] == "reference ended", summary["end_reason"]
         # the first flight, in the same wind, sets the scale: the paper's controller has no
         # integral term, so the wind pushes it about 10 cm off and it leans about 3 degrees
-        before = _control_rows(next(first_dir.glob("flight-*-control.csv")))
+        before = _control_rows(next(first_dir.glob("flight-*-control.csv")), killed=True)
         wind_error = max(r["pos_err_m"] for r in before)
         wind_tilt = max(_tilt_deg(r) for r in before)
         rows = _control_rows(next(second_dir.glob("flight-*-control.csv")))

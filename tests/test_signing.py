@@ -86,3 +86,43 @@ def test_companion_requires_a_signing_autopilot(tmp_path):
     finally:
         sitl.terminate()
         sitl.wait(10)
+
+
+def test_the_signing_timestamp_survives_a_restart_even_with_the_clock_behind(tmp_path):
+    """The specification's rule: start at max(clock, stored); here stored + one save period,
+    since frames after the last save used higher timestamps. Saved atomically, mode 600."""
+    from companion.mavlink_link import CompanionLink
+    from companion.signing import TIMESTAMP_SAVE_PERIOD_S, TimestampStore, clock_timestamp
+
+    key_path = generate_key(tmp_path / "k")
+    store = TimestampStore.beside(key_path)
+    assert store.path.name == "k.timestamp" and store.load() is None
+    assert abs(store.initial() - clock_timestamp()) < 100_000  # no file: the clock (< 1 s)
+    ahead = clock_timestamp() + 3600 * 100_000  # as if our clock were an hour behind
+    store.save(ahead)
+    assert store.load() == ahead and (store.path.stat().st_mode & 0o777) == 0o600
+    assert not store.path.with_name("k.timestamp.tmp").exists()
+    port = free_udp_port()
+    link = CompanionLink(f"udpout:127.0.0.1:{port}", signing_key=load_key(key_path),
+                         signing_timestamps=store)
+    frame = link.mav.heartbeat_encode(18, 8, 0, 0, 4).pack(link.mav)
+    sent = int.from_bytes(frame[-12:-6], "little")  # the signature's 48-bit timestamp
+    assert sent == ahead + int(TIMESTAMP_SAVE_PERIOD_S * 100_000)
+    link.close()  # saves where the link got to
+    assert store.load() > sent
+
+
+def test_a_damaged_timestamp_file_is_refused_with_what_to_do(tmp_path):
+    from companion.signing import TimestampStore
+
+    key_path = generate_key(tmp_path / "k")
+    store = TimestampStore.beside(key_path)
+    store.path.write_text("twelve\n")
+    with pytest.raises(SigningKeyError, match="delete the file"):
+        store.initial()
+    proc = subprocess.run(
+        [sys.executable, "-m", "companion.cli.main", "run", "--connect", "udpin:127.0.0.1:9",
+         "--signing-key", str(key_path), "--log-dir", str(tmp_path)],
+        capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2 and "k.timestamp" in proc.stderr
+    assert "Traceback" not in proc.stderr

@@ -402,14 +402,16 @@ def _cmd_run(args) -> int:
         limit_s = args.max_round_trip_ms / 1000.0
         options.limits = dataclasses.replace(options.limits, max_round_trip_actuator_s=limit_s,
                                              max_round_trip_attitude_s=limit_s)
-    key = None
+    key = timestamps = None
     if args.signing_key is not None:
-        from ..signing import load_key
+        from ..signing import TimestampStore, load_key
 
         key = load_key(args.signing_key)
+        timestamps = TimestampStore.beside(args.signing_key)
+        timestamps.load()  # a damaged file is refused here, before anything is opened
     try:
         result = run_flight(args.connect, args.baud, vehicle, gains, trajectory, options,
-                            args.log_dir, signing_key=key,
+                            args.log_dir, signing_key=key, signing_timestamps=timestamps,
                             require_signing=args.require_signing, on_status=_print_status)
     except FlightRefused as exc:
         print(f"companion run: refused: {exc}", file=sys.stderr)
