@@ -71,7 +71,6 @@ class Flight:
     def __init__(self, link: CompanionLink, vehicle, controller, reference_factory, options,
                  on_step=None, on_status=None):
         self.link = link
-        self.vehicle = vehicle
         self.controller = controller
         self.reference_factory = reference_factory  # (pos, yaw) -> (plan, SampledReference)
         self.options = options
@@ -388,7 +387,7 @@ class Flight:
         self.phase = "stream"
         t0 = self.tracker.att_t_s
         self._pump(10.0, lambda: self.tracker.att_t_s - t0 >= SAFE_STREAM_S)
-        self._pump(2.0, lambda: len(self.round_trip.samples_s) >= 10)  # enough to judge by
+        self._pump(2.0, lambda: len(self.round_trip.history_s) >= 10)  # enough to judge by
         why = check_round_trip(self.round_trip, self.output,
                                o.limits.max_round_trip_s(self.output), before_control=True)
         if why:

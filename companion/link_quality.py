@@ -7,9 +7,9 @@ speed). Pure: the flight sends the requests and hands the replies in.
 
 Why it matters: with actuator output the companion closes the attitude and rate loops over the
 link, and its delay is loop delay. On the F450 with the default gains (rates about 27 rad/s), a
-steady 10 ms round trip costs nothing measurable, a 20 ms one already loses the attitude loop
-(the fault matrix, docs/faults.md); with attitude output the autopilot's own loops run on board
-and only the attitude setpoint waits.
+steady 23 ms round trip costs nothing measurable and a 28 ms one loses the attitude loop (the
+fault matrix, docs/faults.md); with attitude output the autopilot's own loops run on board and
+only the attitude setpoint waits.
 """
 
 from __future__ import annotations
@@ -26,8 +26,8 @@ class RoundTrip:
 
     def __init__(self, window: int = 50):
         self._outstanding: deque[int] = deque(maxlen=MAX_OUTSTANDING)
-        self.samples_s: deque[float] = deque(maxlen=window)
-        self.history_s = array("d")  # every round trip, for the flight's summary (8 B each)
+        self.window = window  # the quantiles look at the newest this many
+        self.history_s = array("d")  # every round trip, in s (8 B each)
         self.sent = 0
         self.answered = 0
 
@@ -41,17 +41,15 @@ class RoundTrip:
         if ts1 not in self._outstanding:  # someone else's, a duplicate, or too old
             return False
         self._outstanding.remove(ts1)
-        self.samples_s.append((now_ns - ts1) * 1e-9)
-        self.history_s.append(self.samples_s[-1])
+        self.history_s.append((now_ns - ts1) * 1e-9)
         self.answered += 1
         return True
 
     def quantile(self, q: float, last: int | None = None) -> float | None:
-        """The q-quantile (0..1) of the last ``last`` round trips (all kept if None), in s."""
-        values = list(self.samples_s)[-last:] if last else list(self.samples_s)
+        """The q-quantile (0..1) of the last ``last`` round trips (``window`` if None), in s."""
+        values = sorted(self.history_s[-(last or self.window):])
         if not values:
             return None
-        values.sort()
         return values[min(int(q * len(values)), len(values) - 1)]
 
     def stats_ms(self, since: int = 0) -> dict:
@@ -64,7 +62,7 @@ class RoundTrip:
                 "round_trip_p90_ms": round(1e3 * values[min(int(0.9 * n), n - 1)], 3)}
 
     def summary(self) -> str:
-        if not self.samples_s:
+        if not self.history_s:
             return f"no TIMESYNC answered of {self.sent} sent"
         return (f"round trip median {1e3 * self.quantile(0.5):.1f} ms, 90 % "
                 f"{1e3 * self.quantile(0.9):.1f} ms ({self.answered} of {self.sent} answered)")
@@ -80,7 +78,7 @@ def check_round_trip(rt: RoundTrip, output: str, limit_s: float,
     advice = ("use a direct link (serial at 921600 baud, wired Ethernet) or --output attitude"
               if output == "actuator" else "check the link (radio, Wi-Fi) and its load")
     if before_control:
-        if len(rt.samples_s) < 5:
+        if len(rt.history_s) < 5:
             if output != "actuator":
                 return None
             return (f"the link's round trip could not be measured ({rt.summary()}), and "
@@ -88,7 +86,7 @@ def check_round_trip(rt: RoundTrip, output: str, limit_s: float,
                     "answers TIMESYNC and the link's loss, or use --output attitude")
         value, what = rt.quantile(0.9), "90 % quantile"
     else:
-        if len(rt.samples_s) < 5:
+        if len(rt.history_s) < 5:
             return None
         value, what = rt.quantile(0.5, last=5), "median of the last 5"
     if value <= limit_s:

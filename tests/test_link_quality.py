@@ -26,7 +26,7 @@ def _measured(round_trips_ms) -> RoundTrip:
 
 def test_round_trip_is_reply_time_minus_the_echoed_request_time():
     rt = _measured([2.0, 4.0, 3.0])
-    assert sorted(rt.samples_s) == pytest.approx([0.002, 0.003, 0.004])
+    assert sorted(rt.history_s) == pytest.approx([0.002, 0.003, 0.004])
     assert rt.quantile(0.5) == pytest.approx(0.003)
     assert rt.answered == rt.sent == 3
     assert "median 3.0 ms" in rt.summary() and "3 of 3 answered" in rt.summary()
@@ -42,14 +42,14 @@ def test_foreign_duplicated_and_forgotten_replies_are_not_counted():
     for k in range(MAX_OUTSTANDING):  # never answered: the oldest is forgotten
         rt.request(11 * MS + k)
     assert not rt.reply(first, 12 * MS)
-    assert rt.answered == 1 and len(rt.samples_s) == 1
+    assert rt.answered == 1 and len(rt.history_s) == 1
 
 
 @given(st.lists(st.floats(0.1, 200.0), min_size=1, max_size=80), st.floats(0.0, 1.0))
 @settings(max_examples=100, deadline=None)
 def test_quantile_is_one_of_the_kept_samples_and_monotone_in_q(trips, q):
     rt = _measured(trips)
-    kept = list(rt.samples_s)
+    kept = list(rt.history_s)[-rt.window:]  # the quantiles look at the newest window
     value = rt.quantile(q)
     assert value in kept
     assert rt.quantile(0.0) <= value <= rt.quantile(1.0) == max(kept)

@@ -23,11 +23,10 @@ _SEPTIC = ((35.0, -15.0, 2.5, -1.0 / 6.0), (-84.0, 39.0, -7.0, 0.5),
            (70.0, -34.0, 6.5, -0.5), (-20.0, 10.0, -2.0, 1.0 / 6.0))
 
 
-def quintic(tau: float) -> tuple[float, float, float, float, float]:
-    """s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5 and its four derivatives in tau."""
-    t2, t3 = tau * tau, tau * tau * tau
-    return (10 * t3 - 15 * t3 * tau + 6 * t3 * t2, 30 * t2 - 60 * t3 + 30 * t2 * t2,
-            60 * tau - 180 * t2 + 120 * t3, 60 - 360 * tau + 360 * t2, -360 + 720 * tau)
+def quintic(tau: float) -> float:
+    """s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5: 0 to 1 with zero slope and curvature at both
+    ends (the live target's takeoff weight)."""
+    return tau * tau * tau * (10.0 + tau * (-15.0 + 6.0 * tau))
 
 
 def septic_coefficients(end: tuple[float, float, float, float]) -> tuple[float, ...]:

@@ -83,7 +83,7 @@ class LivePlanSource:
         live = self.target.sample(t_s, self.plan.offset)
         if t_s >= self.plan.takeoff_s:
             return live
-        a = quintic(max(t_s, 0.0) / self.plan.takeoff_s)[0]
+        a = quintic(max(t_s, 0.0) / self.plan.takeoff_s)
         p0, yaw0 = self.plan.start, self.plan.yaw0
         p = live.pos_ned_m
         yaw = yaw0 + a * math.remainder(live.yaw_rad - yaw0, 2 * math.pi)
