@@ -176,7 +176,7 @@ class GroundedPhysics(MultirotorPhysics):
             self._resolve_contact(h)
 
     def _thrust_now(self) -> float:
-        return self._w_cmd[0] + self._w_delta[0] * self._decay
+        return self._total_thrust(self._decay)
 
     def _cos_tilt(self) -> float:
         """NED z component of the body z axis: 1 level, < 0 upside down."""
@@ -196,8 +196,8 @@ class GroundedPhysics(MultirotorPhysics):
         if self._rest_accel_z(self._thrust_now(), 1.0) < 0.0:
             return False
         lag = self._decay_per_step if h == self.dt_s else self._decay_factor(h)
-        f_end = self._w_cmd[0] + self._w_delta[0] * self._decay * lag**n
-        return self._rest_accel_z(f_end, 1.0) >= 0.0
+        f_top = self._max_total_thrust(self._decay * lag**n, self._decay)
+        return self._rest_accel_z(f_top, 1.0) >= 0.0
 
     def _clear_steps(self, n: int, h: float) -> int:
         """How many of ``n`` steps surely cannot reach the ground (0 when near it)."""

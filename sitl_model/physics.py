@@ -24,10 +24,19 @@ by exact rotations, so it stays on SO(3) to round-off:
 Torque-free, this conserves the world angular momentum ``R J Omega`` to round-off and the
 kinetic energy to ``O(h^2)`` without drift (the scheme is symplectic).
 
-Motors: each rotor's thrust follows its command through a first-order lag with the vehicle's
-``motor_time_constant_s``, discretized exactly (``exp(-h / tau)``); all rotors share ``tau``,
-so the lag acts on the wrench ``Gamma T`` directly and a step costs the same for any rotor
-count. Commands are held between calls (zero-order hold).
+Motors: each rotor's *speed* follows its command through a first-order lag with the vehicle's
+``motor_time_constant_s``, discretized exactly (``exp(-h / tau)``), and its thrust goes as the
+speed squared (``T = T_max s^2`` with the normalized speed ``s = sqrt(T / T_max)``). Between
+two commands, with ``d = exp(-(t - t_cmd) / tau)``, ``s = s_c + (s_0 - s_c) d`` and so
+
+    T(d) = T_c + 2 T_max s_c (s_0 - s_c) d + T_max (s_0 - s_c)^2 d^2,
+
+a quadratic in ``d`` for every rotor. All rotors share ``tau``, so the wrench ``Gamma T`` is
+the same quadratic in ``d`` with three wrench coefficients, and a step costs the same for any
+rotor count. (A lag on thrust instead would keep the total thrust through a swap of two rotor
+pairs, as a yaw-saturated manoeuvre makes; on rotor speed the total dips mid-swap, as real
+motors do, because the mean of ``s^2`` over the pairs exceeds the square of the mean.)
+Commands are held between calls (zero-order hold).
 
 Ground contact is not modelled yet. Extension points: :meth:`set_external_wrench` (a force in
 NED and a moment in FRD held like the rotor commands), and :meth:`_integrate`, which a
@@ -98,8 +107,8 @@ class MultirotorPhysics:
     ----------
     vehicle : the vehicle model (mass, inertia, rotors, motor time constant, drag).
     physics_rate_hz : rate of :meth:`advance` (Hz); one step is ``1 / physics_rate_hz`` s.
-    motor_lag : first-order rotor-thrust lag on (``vehicle.motor_time_constant_s``) or off
-        (rotor thrust equals its command).
+    motor_lag : first-order rotor-speed lag on (``vehicle.motor_time_constant_s``; thrust as
+        speed squared) or off (rotor thrust equals its command).
     drag : apply the vehicle's linear drag ``-c (v - wind)`` (N).
     wind_ned_m_s : wind velocity in NED (m/s), a constant vector or a function of time (s).
     initial_state : the state at ``t = 0`` (default: at rest at the origin, level, motors off).
@@ -202,7 +211,8 @@ class MultirotorPhysics:
     def rotor_thrusts_N(self) -> tuple[float, ...]:
         """Actual rotor thrusts now (N): the commands once the motor lag has settled."""
         d = self._decay
-        return tuple(c + (t0 - c) * d for c, t0 in zip(self._cmd, self._thr0, strict=True))
+        return tuple(c + d * (a + b * d) for c, a, b in zip(self._cmd, self._lin, self._quad,
+                                                           strict=True))
 
     @property
     def rotor_commands_N(self) -> tuple[float, ...]:
@@ -280,12 +290,32 @@ class MultirotorPhysics:
 
     def _set_motors(self, cmd: tuple[float, ...], *, steady: bool) -> None:
         """New commands; ``steady``: the thrusts jump to them (no lag, or a state reset)."""
-        thr0 = cmd if steady else self.rotor_thrusts_N
-        self._cmd, self._thr0 = cmd, thr0
-        self._decay = 1.0  # thrust now = cmd + (thr0 - cmd) * decay, decay *= exp(-h/tau)
+        n = self._n
+        if steady:
+            lin = quad = (0.0,) * n
+        else:  # speed lag: thrust = cmd + lin d + quad d^2 (module docstring)
+            lin_l, quad_l = [], []
+            for c, t0, top in zip(cmd, self.rotor_thrusts_N, self._max_thrust, strict=True):
+                s_c, s_0 = math.sqrt(c / top), math.sqrt(max(t0, 0.0) / top)
+                ds = s_0 - s_c
+                lin_l.append(2.0 * top * s_c * ds)
+                quad_l.append(top * ds * ds)
+            lin, quad = tuple(lin_l), tuple(quad_l)
+        self._cmd, self._lin, self._quad = cmd, lin, quad
+        self._decay = 1.0  # d of the module docstring; decay *= exp(-h/tau) each step
         self._w_cmd = self._principal_wrench(cmd)
-        w_now = self._principal_wrench(thr0)
-        self._w_delta = tuple(a - b for a, b in zip(w_now, self._w_cmd, strict=True))
+        self._w_lin = self._principal_wrench(lin)
+        self._w_quad = self._principal_wrench(quad)
+
+    def _total_thrust(self, decay: float) -> float:
+        """Total rotor thrust (N) at lag factor ``decay`` (the ``d`` of the module docstring)."""
+        return self._w_cmd[0] + decay * (self._w_lin[0] + self._w_quad[0] * decay)
+
+    def _max_total_thrust(self, decay_lo: float, decay_hi: float) -> float:
+        """The largest total thrust (N) for lag factors in ``[decay_lo, decay_hi]``: at one of
+        the ends, since the total is convex in ``d`` (its ``d^2`` coefficient is a sum of
+        ``T_max (s_0 - s_c)^2 >= 0``)."""
+        return max(self._total_thrust(decay_lo), self._total_thrust(decay_hi))
 
     def _principal_wrench(self, thrusts: tuple[float, ...]) -> tuple[float, float, float, float]:
         """``(f, M_p)``: total thrust and the rotor moment in the principal frame."""
@@ -332,7 +362,8 @@ class MultirotorPhysics:
         i0, i1, i2 = self._inv_moments
         c0, c1, c2 = hh * i0, hh * i1, h * i2  # rotation angle per unit Pi_i of each sub-step
         fc, mc0, mc1, mc2 = self._w_cmd
-        fd, md0, md1, md2 = self._w_delta
+        fd, md0, md1, md2 = self._w_lin  # wrench = cmd + lin d + quad d^2
+        fq, mq0, mq1, mq2 = self._w_quad
         ea0, ea1, ea2 = self._ext_acc
         em0, em1, em2 = self._ext_moment_p
         mc0 += em0
@@ -348,8 +379,10 @@ class MultirotorPhysics:
         decay = self._decay
         t = t_start = self._t
         # wrench and acceleration at the start of the first step
-        f = fc + fd * decay
-        m0, m1, m2 = mc0 + md0 * decay, mc1 + md1 * decay, mc2 + md2 * decay
+        f = fc + decay * (fd + fq * decay)
+        m0 = mc0 + decay * (md0 + mq0 * decay)
+        m1 = mc1 + decay * (md1 + mq1 * decay)
+        m2 = mc2 + decay * (md2 + mq2 * decay)
         s = f * inv_m
         a0 = ea0 - s * (r0 * q0 + r1 * q1 + r2 * q2) - k * (v0 - w0)
         a1 = ea1 - s * (r3 * q0 + r4 * q1 + r5 * q2) - k * (v1 - w1)
@@ -401,13 +434,15 @@ class MultirotorPhysics:
             r4, r5 = c * r4 + sn * r5, c * r5 - sn * r4
             r7, r8 = c * r7 + sn * r8, c * r8 - sn * r7
             p1, p2 = c * p1 + sn * p2, c * p2 - sn * p1
-            # motors (exact first-order lag), inputs at the end of the step
+            # motors (exact first-order speed lag), inputs at the end of the step
             decay *= lag
             t += h
             if wind_fn is not None:
                 w0, w1, w2 = wind_fn(t)
-            f = fc + fd * decay
-            m0, m1, m2 = mc0 + md0 * decay, mc1 + md1 * decay, mc2 + md2 * decay
+            f = fc + decay * (fd + fq * decay)
+            m0 = mc0 + decay * (md0 + mq0 * decay)
+            m1 = mc1 + decay * (md1 + mq1 * decay)
+            m2 = mc2 + decay * (md2 + mq2 * decay)
             # rotation: closing half torque kick
             p0 += hh * m0
             p1 += hh * m1

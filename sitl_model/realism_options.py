@@ -28,6 +28,7 @@ from sitl_model.realism import (
 # --- the realism options of sitl-vehicle and companion sim ----------------------------------
 
 MAX_LATENCY_MS = 1000.0
+MAX_MOTOR_LAG_MS = 500.0
 WIND_SEED_STREAM = 2  # wind gusts draw from default_rng([seed, 2])
 SENSOR_SEED_STREAM = 1  # sensor noise from default_rng([seed, 1])
 # (companion sim's reference noise and jitter keep default_rng(seed): three separate streams)
@@ -39,11 +40,13 @@ class Realism:
     (the gust, the noise streams): build one per flight.
 
     vehicle : the vehicle file's model, what the controller (companion) is built from.
-    body : the vehicle the physics flies (``vehicle`` itself unless a scale or --drag
-        changed it).
+    body : the vehicle the physics flies (``vehicle`` itself unless a scale, --drag or
+        --motor-lag-ms changed it).
     wind : the wind model, or None (no wind).
     sensor : the model of the published state, or None (the true state is published).
     latency_ms : transport latency of the state (vehicle time, ms; ``latency_s`` in s).
+    motor_lag_ms : the flown rotors' speed-lag time constant when --motor-lag-ms set it (the
+        lag is then on), else None (each command's own --motor-lag default).
     wind_ned_m_s, gust_m_s, mass_scale, inertia_scale, sensor_noise : as asked (the noise as
         :func:`parse_sensor_noise` reads it, None for none), for a summary.
     """
@@ -58,6 +61,7 @@ class Realism:
     mass_scale: float = 1.0
     inertia_scale: float = 1.0
     sensor_noise: dict[str, float] | None = None
+    motor_lag_ms: float | None = None
 
     @property
     def latency_s(self) -> float:
@@ -85,7 +89,7 @@ class Realism:
         return {"wind_ned_m_s": list(self.wind_ned_m_s), "gust_m_s": self.gust_m_s,
                 "drag_N_per_m_s": self.body.drag_coefficient_N_per_m_s,
                 "mass_scale": self.mass_scale, "inertia_scale": self.inertia_scale,
-                "latency_ms": self.latency_ms,
+                "motor_lag_ms": self.motor_lag_ms, "latency_ms": self.latency_ms,
                 "sensor_noise": dict(self.sensor_noise) if self.sensor_noise else None}
 
 
@@ -103,6 +107,7 @@ def build_realism(
     drag: float | None = None,
     mass_scale: float = 1.0,
     inertia_scale: float = 1.0,
+    motor_lag_ms: float | None = None,
     latency_ms: float = 0.0,
     sensor_noise: str | None = None,
     seed: int = 0,
@@ -115,7 +120,7 @@ def build_realism(
 
     The flown body has its mass and inertia scaled (:func:`perturbed_vehicle`) and ``drag``
     (N/(m/s)) replacing the file's drag coefficient; wind acts through that drag, so wind with
-    none is refused. Gusts draw from ``default_rng([seed, 2])``, sensor noise from
+    none is refused; ``motor_lag_ms`` replaces the file's motor time constant. Gusts draw from ``default_rng([seed, 2])``, sensor noise from
     ``default_rng([seed, 1])``: adding one never changes the other's draws.
     """
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
@@ -127,6 +132,11 @@ def build_realism(
     inertia_scale = _positive_scale("--inertia-scale", inertia_scale)
     if drag is not None and not (math.isfinite(drag) and drag >= 0.0):
         raise ValueError(f"--drag must be a finite number >= 0 N/(m/s), got {drag}")
+    if motor_lag_ms is not None:
+        motor_lag_ms = float(motor_lag_ms)
+        if not 0.0 <= motor_lag_ms <= MAX_MOTOR_LAG_MS:
+            raise ValueError(f"--motor-lag-ms must be in [0, {MAX_MOTOR_LAG_MS:g}] ms, "
+                             f"got {motor_lag_ms:g}")
     wind_kw = parse_wind(wind) if wind else None
     noise_kw = parse_sensor_noise(sensor_noise) if sensor_noise else None
     body = vehicle
@@ -138,6 +148,8 @@ def build_realism(
                              f"the flown {vehicle.name} would be refused: {exc}") from None
     if drag is not None:
         body = dataclasses.replace(body, drag_coefficient_N_per_m_s=float(drag))
+    if motor_lag_ms is not None:
+        body = dataclasses.replace(body, motor_time_constant_s=motor_lag_ms / 1000.0)
     if wind_kw is not None and body.drag_coefficient_N_per_m_s == 0.0:
         raise ValueError(f"--wind acts through drag, and {vehicle.name} has "
                          "drag_coefficient_N_per_m_s 0 (the paper's model): add --drag, e.g. "
@@ -152,4 +164,5 @@ def build_realism(
         vehicle=vehicle, body=body, wind=wind_model, sensor=sensor, latency_ms=lat,
         wind_ned_m_s=wind_kw["mean_ned_m_s"] if wind_kw else ZERO3,
         gust_m_s=wind_kw["gust_m_s"] if wind_kw else 0.0,
-        mass_scale=mass_scale, inertia_scale=inertia_scale, sensor_noise=noise_kw)
+        mass_scale=mass_scale, inertia_scale=inertia_scale, sensor_noise=noise_kw,
+        motor_lag_ms=motor_lag_ms)

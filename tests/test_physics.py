@@ -175,21 +175,54 @@ def test_ccw_rotor_gives_positive_yaw_acceleration():
     assert sim.omega_frd_rad_s[2] > 0.0  # nose right: clockwise seen from above
 
 
-def test_motor_lag_reaches_63_percent_after_one_time_constant():
+def test_motor_speed_reaches_63_percent_after_one_time_constant():
+    """The lag acts on rotor speed, thrust goes as its square: from rest, after one time
+    constant the speed is at 1 - 1/e of its command and the thrust at (1 - 1/e)^2."""
     tau = F450.motor_time_constant_s
     sim = MultirotorPhysics(F450)
     sim.set_rotor_commands((8.0,) * 4)
     assert sim.rotor_thrusts_N == (0.0,) * 4  # the thrust does not jump
     sim.advance(tau)
     for thrust in sim.rotor_thrusts_N:
-        assert thrust == pytest.approx(8.0 * (1.0 - math.exp(-1.0)), rel=1e-12)
+        assert thrust == pytest.approx(8.0 * (1.0 - math.exp(-1.0)) ** 2, rel=1e-12)
     # irregular steps follow the same exact exponential
     for dt in (0.0007, 0.0031, 0.0002):
         sim.step(dt)
     assert sim.rotor_thrusts_N[0] == pytest.approx(
-        8.0 * (1.0 - math.exp(-(tau + 0.004) / tau)), rel=1e-12
+        8.0 * (1.0 - math.exp(-(tau + 0.004) / tau)) ** 2, rel=1e-12
     )
     assert sim.rotor_commands_N == (8.0,) * 4
+
+
+def test_speed_lag_from_a_running_rotor_follows_sqrt_thrust():
+    """Between two nonzero commands the speed (sqrt of thrust / max) moves exponentially."""
+    tau = F450.motor_time_constant_s
+    top = F450.rotors[0].max_thrust_N
+    sim = MultirotorPhysics(F450, motor_lag=False)
+    sim.set_rotor_commands((2.0,) * 4)
+    lagged = MultirotorPhysics(F450, initial_state=sim.state)
+    lagged.set_rotor_commands((6.0,) * 4)
+    lagged.advance(0.5 * tau)
+    s0, s1 = math.sqrt(2.0 / top), math.sqrt(6.0 / top)
+    s_half = s1 + (s0 - s1) * math.exp(-0.5)
+    assert lagged.rotor_thrusts_N[0] == pytest.approx(top * s_half ** 2, rel=1e-12)
+    assert lagged.rotor_wrench()[0] == pytest.approx(4 * top * s_half ** 2, rel=1e-12)
+
+
+def test_rotor_pair_swap_dips_total_thrust_with_speed_lag():
+    """Yaw-saturated swap of two rotor pairs at constant commanded total: a thrust lag would
+    keep the total; a speed lag dips it mid-swap (mean of s^2 against square of mean)."""
+    hi, lo = 7.0, 1.0
+    steady = MultirotorPhysics(F450, motor_lag=False)
+    steady.set_rotor_commands((hi, hi, lo, lo))
+    sim = MultirotorPhysics(F450, initial_state=steady.state)
+    sim.set_rotor_commands((lo, lo, hi, hi))
+    totals = []
+    for _ in range(150):  # 0.3 s, 10 time constants
+        sim.advance(0.002)
+        totals.append(sim.rotor_wrench()[0])
+    assert min(totals) < 0.9 * 2 * (hi + lo)  # it sinks through the swap
+    assert totals[-1] == pytest.approx(2 * (hi + lo), rel=1e-3)  # and recovers
 
 
 def test_without_motor_lag_thrust_equals_command():

@@ -47,9 +47,10 @@ class StrictParser(argparse.ArgumentParser):
 
 def add_realism_arguments(parser) -> None:
     """The realism options of sitl-vehicle and companion sim (``--wind``, ``--drag``,
-    ``--mass-scale``, ``--inertia-scale``, ``--latency-ms``, ``--sensor-noise``), read by
-    ``sitl_model.realism_options.build_realism``, added to an argparse parser. Motor lag and
-    the seed stay each command's own: their defaults and meanings differ."""
+    ``--mass-scale``, ``--inertia-scale``, ``--motor-lag-ms``, ``--latency-ms``,
+    ``--sensor-noise``), read by ``sitl_model.realism_options.build_realism``, added to an
+    argparse parser. Whether the motors lag at all by default (``--motor-lag`` /
+    ``--no-motor-lag``) and the seed stay each command's own: their defaults differ."""
     parser.add_argument("--wind", default=None, metavar="N,E,D[,GUST]",
                         help="mean wind in NED m/s and optional gust strength m/s (1 sigma per "
                              "axis, time constant 2 s); it acts through drag, so the flown "
@@ -62,6 +63,10 @@ def add_realism_arguments(parser) -> None:
                              "keeps the file's; default 1)")
     parser.add_argument("--inertia-scale", type=float, default=1.0, metavar="K",
                         help="true inertia / vehicle-file inertia (default 1)")
+    parser.add_argument("--motor-lag-ms", type=float, default=None, metavar="MS",
+                        help="time constant of the flown rotors' first-order speed lag (thrust "
+                             "goes as speed squared), 0 to 500 ms; turns the lag on (default: "
+                             "the vehicle file's motor_time_constant_s when the lag is on)")
     parser.add_argument("--latency-ms", type=float, default=0.0, metavar="MS",
                         help="transport latency of the state (sitl-vehicle: of everything it "
                              "sends), vehicle time, 0 to 1000 ms (default 0)")
@@ -74,5 +79,6 @@ def realism_options(args) -> dict[str, Any]:
     """The keyword arguments of ``build_realism`` from parsed :func:`add_realism_arguments`
     options (everything but the seed)."""
     return {"wind": args.wind, "drag": args.drag, "mass_scale": args.mass_scale,
-            "inertia_scale": args.inertia_scale, "latency_ms": args.latency_ms,
+            "inertia_scale": args.inertia_scale, "motor_lag_ms": args.motor_lag_ms,
+            "latency_ms": args.latency_ms,
             "sensor_noise": args.sensor_noise}
