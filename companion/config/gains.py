@@ -4,11 +4,12 @@ Layout::
 
     description: free text
     paper:
-      position: {k_alpha, alpha_x, alpha_f, stiffness_s2, feedback}
+      position: {k_alpha, alpha_x, alpha_f, stiffness_s2, saturation_length_m, feedback}
       reference_filters: {gamma1_s, gamma2_s, gamma21_s, h2_m_s2, eps0}
       attitude_filter: {gamma3_s, gamma4_s}
       attitude: {k_R_N_m, k_Omega_N_m_s}
       estimator: {type: paper | kalman, snap_psd, measurement_sigma_m, ...}
+      disturbance: {bandwidth_per_s, bound_m_s2}   (extension; absent or 0: off)
       thrust_law: paper | lee | kar
     lee: {k_x_N_per_m, k_v_N_s_per_m, k_R_N_m, k_Omega_N_m_s, fd_lpf_time_constant_s,
           kalman_snap_psd, kalman_measurement_sigma_m, kalman_yaw_acc_psd, kalman_yaw_sigma_rad}
@@ -90,6 +91,7 @@ def paper_gains_from_fields(f: Fields) -> PaperGains:
     att_f = f.section_of("attitude_filter", {})
     att = f.section_of("attitude", {})
     est = f.section_of("estimator", {})
+    dist = f.section_of("disturbance", {})
     kind = Estimator(est.choice("type", [e.value for e in Estimator], d.estimator.value))
     gains = PaperGains(
         k_alpha=pos.number("k_alpha", d.k_alpha, unit="1/s", **_POSITIVE),
@@ -97,6 +99,8 @@ def paper_gains_from_fields(f: Fields) -> PaperGains:
         alpha_f=pos.number("alpha_f", d.alpha_f, unit="1/s", **_POSITIVE),
         stiffness_s2=pos.number("stiffness_s2", d.stiffness_s2, maximum=50.0, unit="1/s^2",
                                 **_POSITIVE),
+        saturation_length_m=pos.number("saturation_length_m", d.saturation_length_m,
+                                       maximum=10.0, unit="m", **_POSITIVE),
         feedback=PositionFeedback(pos.choice("feedback", [m.value for m in PositionFeedback],
                                              d.feedback.value)),
         gamma1_s=flt.number("gamma1_s", d.gamma1_s, maximum=10.0, unit="s", **_POSITIVE),
@@ -114,8 +118,13 @@ def paper_gains_from_fields(f: Fields) -> PaperGains:
         kalman=_kalman_settings(est),
         thrust_law=ThrustLaw(f.choice("thrust_law", [t.value for t in ThrustLaw],
                                       d.thrust_law.value)),
+        disturbance_bandwidth_per_s=dist.number(
+            "bandwidth_per_s", d.disturbance_bandwidth_per_s, minimum=0.0, maximum=50.0,
+            unit="1/s"),
+        disturbance_bound_m_s2=dist.number("bound_m_s2", d.disturbance_bound_m_s2,
+                                           maximum=20.0, unit="m/s^2", **_POSITIVE),
     )
-    for section in (pos, flt, att_f, att, est):
+    for section in (pos, flt, att_f, att, est, dist):
         section.finish()
     return gains
 

@@ -75,11 +75,14 @@ def build_controller(kind: ControllerKind | str, mass_kg: float, inertia_kg_m2: 
                      gains: ControllerGains, control_period_s: float,
                      thrust_law: ThrustLaw | None = None,
                      exact_derivatives: Callable[[float], ReferenceDerivatives] | None = None,
+                     max_thrust_N: float | None = None,  # noqa: N803
                      ) -> Controller:
     """The controller ``kind`` for a vehicle of ``mass_kg`` and ``inertia_kg_m2``.
 
     ``thrust_law`` overrides the gains' (None: the paper gains' own, ``lee`` for the
-    baselines); ``exact_derivatives`` is the trajectory's, needed by ``lee-exact`` only.
+    baselines); ``exact_derivatives`` is the trajectory's, needed by ``lee-exact`` only;
+    ``max_thrust_N`` the rotors' total thrust (N), for the paper controller's disturbance
+    observer's anti-windup.
     """
     try:
         kind = ControllerKind(kind)
@@ -90,7 +93,7 @@ def build_controller(kind: ControllerKind | str, mass_kg: float, inertia_kg_m2: 
         paper = gains.paper
         if thrust_law is not None and thrust_law is not paper.thrust_law:
             paper = replace(paper, thrust_law=thrust_law)
-        return PaperController(mass_kg, inertia_kg_m2, paper, control_period_s)
+        return PaperController(mass_kg, inertia_kg_m2, paper, control_period_s, max_thrust_N)
     source = make_derivative_source(kind.derivative_source, gains.lee, exact_derivatives)
     return LeeController(mass_kg, inertia_kg_m2, gains.lee, source,
                          thrust_law or ThrustLaw.LEE, name=kind.value)

@@ -69,6 +69,20 @@ class ProjectionFilter:
         self.g1 = (0.0, 0.0, 0.0)
         self.clamp_count = 0
 
+    @property
+    def in_band(self) -> bool:
+        """g1 lies beyond h2, where (pos11) starts to give up outward updates."""
+        gx, gy, gz = self.g1
+        return gx * gx + gy * gy + gz * gz > self._h2_sq
+
+    def start_at(self, g1: Vec3) -> Vec3:
+        """Put g1 at ``g1`` clamped to the bound (a start, e.g. on the hand-over estimate)."""
+        gx, gy, gz = g1
+        n = math.sqrt(gx * gx + gy * gy + gz * gz)
+        s = self.bound_m_s2 / n if n > self.bound_m_s2 else 1.0
+        self.g1 = (gx * s, gy * s, gz * s)
+        return self.g1
+
     def apply_increment(self, dx: float, dy: float, dz: float) -> Vec3:
         """Advance g1 by the unprojected increment ``d = integral of phi dt`` (eq. pos11)."""
         gx, gy, gz = self.g1
@@ -146,8 +160,10 @@ class PaperDerivativeFilters:
         """Bounded estimate of x_d'' (m/s^2), eq. (pos11)."""
         return self.projection.g1
 
-    def update(self, dt_s: float, x_d: Vec3) -> Vec3:
-        """Advance by ``dt_s`` with the input ramping from the previous sample to ``x_d``.
+    def update(self, dt_s: float, x_d: Vec3, offset: Vec3 | None = None) -> Vec3:
+        """Advance by ``dt_s`` with the input ramping from the previous sample to ``x_d``;
+        ``offset`` (m/s^2, held over the step) is added to the projection filter's input
+        (the extension's ``-d_hat``: ``g1' = (g_vd + offset - g1) / gamma21``).
 
         Returns g1. The first call initialises the filters at rest on ``x_d``.
         """
@@ -165,6 +181,9 @@ class PaperDerivativeFilters:
                 x_fd[i] = p11 * a + b1 * u + c1 * du
                 g_fd[i] = p21 * a + p22 * b + b2 * u + c2 * du
                 d[i] = p31 * a + p32 * b + (p33 - 1.0) * g1[i] + b3 * u + c3 * du
+            if offset is not None:  # a held input of the g1 stage: exact (1 - p33) share
+                for i in range(3):
+                    d[i] += (1.0 - p33) * offset[i]
             self.projection.apply_increment(d[0], d[1], d[2])
         self._u = x_d
         l1, l2 = self._l1, self._l2

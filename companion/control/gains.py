@@ -37,12 +37,18 @@ class PaperGains:
     stiffness in 1/s^2 (the paper fixes 2); gammas in s; h2 in m/s^2; k_R in N m; k_Omega in
     N m s. ``rate_yaw_gain_per_s`` (1/s): the yaw gain of the attitude feedback with body-rate
     output (roll and pitch use k_R / k_Omega; docs/paper-notes.md, "Body-rate output").
+    ``saturation_length_m`` (m): the extension's length scale ``l`` of the position loop's
+    ``tanh(e_x / l)`` (1 = the paper's ``tanh(e_x)``; docs/paper-notes.md, "eq. (pos5):
+    saturation length"). ``disturbance_bandwidth_per_s`` (1/s): the extension's disturbance observer
+    (:mod:`companion.control.disturbance`), 0 = off (the paper); ``disturbance_bound_m_s2``
+    the largest estimate it keeps.
     """
 
     k_alpha: float = 4.0
     alpha_x: float = 0.5
     alpha_f: float = 3.0
     stiffness_s2: float = 2.0
+    saturation_length_m: float = 1.0
     feedback: PositionFeedback = PositionFeedback.OUTPUT
     gamma1_s: float = 0.01
     gamma2_s: float = 0.01
@@ -57,8 +63,15 @@ class PaperGains:
     estimator: Estimator = Estimator.PAPER
     kalman: KalmanSettings = field(default_factory=KalmanSettings)
     thrust_law: ThrustLaw = ThrustLaw.PAPER
+    disturbance_bandwidth_per_s: float = 0.0
+    disturbance_bound_m_s2: float = 3.0
+
+    @property
+    def estimates_disturbance(self) -> bool:
+        return self.disturbance_bandwidth_per_s > 0.0
 
     @property
     def is_paper_form(self) -> bool:
         """True when nothing beyond the paper is switched on."""
-        return self.stiffness_s2 == 2.0 and self.estimator is Estimator.PAPER
+        return (self.stiffness_s2 == 2.0 and self.saturation_length_m == 1.0
+                and self.estimator is Estimator.PAPER and not self.estimates_disturbance)

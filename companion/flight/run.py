@@ -4,6 +4,7 @@ and summarise it with the metric names of ``companion sim`` (:mod:`companion.rec
 from __future__ import annotations
 
 import logging
+import math
 import signal
 import time
 from dataclasses import dataclass
@@ -38,10 +39,13 @@ class _FlightRecord:
         self.metrics = metrics
         self.controller = controller
         self.takeoff_s = takeoff_s
+        self.thrust_scale = None  # the flight's (hover_thrust_est column)
 
     def __call__(self, state, sample, cmd, truth, t_ref) -> None:
         e, a = self.metrics.add(t_ref - self.takeoff_s, state, cmd, truth)
-        self.log.write(state, sample, cmd, self.controller.diagnostics, truth, e, a)
+        hover = self.thrust_scale.value if self.thrust_scale is not None else math.nan
+        self.log.write(state, sample, cmd, self.controller.diagnostics, truth, e, a,
+                       hover_thrust_est=hover)
 
 
 def run_flight(url: str, baud: int, vehicle, gains, trajectory, options: FlightOptions,
@@ -50,7 +54,8 @@ def run_flight(url: str, baud: int, vehicle, gains, trajectory, options: FlightO
                require_signing: bool = False, log_max_bytes: int | None = None) -> RunResult:
     controller = build_controller(controller_name, vehicle.mass_kg, vehicle.inertia_kg_m2,
                                   gains, 1.0 / options.rate_hz,
-                                  exact_derivatives=trajectory.derivatives)
+                                  exact_derivatives=trajectory.derivatives,
+                                  max_thrust_N=vehicle.max_total_thrust_N)
     # unique names, created exclusively (a planted symlink is never followed); a log that
     # fails or reaches its cap stops logging, never the flight
     logs = open_flight_logs(log_dir)
@@ -82,6 +87,7 @@ def run_flight(url: str, baud: int, vehicle, gains, trajectory, options: FlightO
                                 options.match_heading)
 
     flight = Flight(link, vehicle, controller, reference_factory, options, record, on_status)
+    record.thrust_scale = flight.thrust_scale
     flight_holder.append(flight)
     previous = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
 
@@ -106,13 +112,15 @@ def run_flight(url: str, baud: int, vehicle, gains, trajectory, options: FlightO
         map(str, flight.ap.version)), "output": flight.output, "end": flight.end,
         "end_reason": reason, "exit_status": flight.end.exit_status,
         "final_mode": flight.final_mode, "taken_over_to": flight.taken_over_mode,
-        **controller.description, **figures, "wall_time_s": time.perf_counter() - wall0,
+        **controller.description, **figures, **getattr(controller, "estimates", {}),
+        "wall_time_s": time.perf_counter() - wall0,
         "diverged": flight.end is End.WATCHDOG or figures["left_error_bound"],
         "skipped_samples": flight.skipped_samples,
         "lowest_loop_rate_hz": flight.monitor.lowest_rate_hz,
         "state_samples_refused": dict(flight.tracker.counters.rejected),
         "foreign_frames": flight.link.foreign_claims,
         **(flight.round_trip_stats or flight.round_trip.stats_ms()),
+        **flight.thrust_scale.summary(),
         "tlog": str(tlog_path), "control_log": str(control_path), "log_errors": log_errors,
         "events": flight.events}
     return RunResult(summary, tlog_path, control_path)

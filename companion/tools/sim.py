@@ -47,7 +47,7 @@ class SimConfig:
     reference_rate_hz: float | None = None  # None: a new sample every control step
     reference_noise_m: float = 0.0
     reference_jitter: float = 0.0
-    motor_lag: bool = False
+    motor_lag: bool = False  # the vehicle file's motor_time_constant_s (motor_lag_ms: its own)
     initial_attitude_error_deg: float = 0.0  # a roll about the body x axis
     initial_position_offset_m: Vec3 = (0.0, 0.0, 0.0)
     seed: int = 0  # reference noise and jitter: default_rng(seed); gusts, sensor noise: theirs
@@ -57,6 +57,7 @@ class SimConfig:
     drag: float | None = None  # N/(m/s), None: the vehicle file's
     mass_scale: float = 1.0  # true / file
     inertia_scale: float = 1.0
+    motor_lag_ms: float | None = None  # rotor-speed lag time constant; set: the lag is on
     latency_ms: float = 0.0  # of the state the controller sees
     sensor_noise: str | None = None  # "POS,VEL,ATT,GYRO", 1 sigma
 
@@ -99,18 +100,20 @@ def run_simulation(vehicle: VehicleModel, gains: GainSet, trajectory: Trajectory
         raise ValueError("control rate and duration must be positive")
     realism = build_realism(vehicle, wind=config.wind, drag=config.drag,
                             mass_scale=config.mass_scale, inertia_scale=config.inertia_scale,
-                            latency_ms=config.latency_ms, sensor_noise=config.sensor_noise,
-                            seed=config.seed)
+                            motor_lag_ms=config.motor_lag_ms, latency_ms=config.latency_ms,
+                            sensor_noise=config.sensor_noise, seed=config.seed)
+    motor_lag = config.motor_lag or config.motor_lag_ms is not None
     dt = 1.0 / config.control_rate_hz
     controller = build_controller(config.controller, vehicle.mass_kg, vehicle.inertia_kg_m2,
-                                  gains, dt, config.thrust_law, trajectory.derivatives)
+                                  gains, dt, config.thrust_law, trajectory.derivatives,
+                                  max_thrust_N=vehicle.max_total_thrust_N)
     rng = np.random.default_rng(config.seed)
     # a replayed log keeps its own timing and noise; a built-in is sampled as configured
     reference = reference_source(trajectory, config.reference_rate_hz,
                                  noise_m=config.reference_noise_m,
                                  jitter_fraction=config.reference_jitter, rng=rng)
     physics = physics_on_reference(realism.body, trajectory, config.physics_rate_hz,
-                                   config.motor_lag, config.initial_attitude_error_deg,
+                                   motor_lag, config.initial_attitude_error_deg,
                                    config.initial_position_offset_m, realism.physics_wind)
     line = realism.latency_line()
     observe = None  # no realism asked: the loop does nothing more
@@ -153,6 +156,7 @@ def run_simulation(vehicle: VehicleModel, gains: GainSet, trajectory: Trajectory
     if reason:
         summary["failure"] = reason
     summary.update(controller.guard_counts)
-    summary.update(realism.summary(), motor_lag=config.motor_lag, seed=config.seed)
+    summary.update(getattr(controller, "estimates", {}))  # the paper controller's extension
+    summary.update(realism.summary(), motor_lag=motor_lag, seed=config.seed)
     times, pos_err, att_err, thrust = metrics.arrays()
     return SimResult(summary, times, pos_err, att_err, thrust)
