@@ -80,8 +80,9 @@ class Autopilot:
         self.vehicle = vehicle
         self.physics = physics
         self.version = version
-        self.params = param_store(profile.value)
         self.scales = actuator_scales(vehicle)
+        self.params = param_store(profile.value, hover_thrust=vehicle.weight_N
+                                  / self.scales.max_collective_thrust_N)
         self.mixer = Mixer(vehicle)
         if profile is AutopilotKind.PX4:
             self.inner = Px4InnerLoop(self.scales, self.params, version, rate_bandwidth_scale)

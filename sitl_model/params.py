@@ -3,6 +3,17 @@
 Each profile has its own set, named and typed as the real autopilot names them, with the
 ranges the emulation honours. Integers go on the wire as PX4 sends them (the int32's bytes in
 the float field) or as ArduPilot does (the value as a float).
+
+Hover thrust (PX4 ``MPC_THR_HOVER``, range 0.1-0.8, PX4's default 0.5; ArduCopter
+``MOT_THST_HOVER``, range 0.2-0.8, its default 0.35): the SITL reports the value its own
+vehicle file implies, ``m g / F_max`` (:func:`param_store`'s ``hover_thrust``; f450: 0.433),
+clamped to the range. That is the hover its own position controller feeds forward (Hold,
+takeoff, landing), as PX4's feeds MPC_THR_HOVER forward, and the value a tuned vehicle
+carries (ArduCopter learns it with MOT_HOVER_LEARN = 2; the SITL does not learn it: it stays
+what the file says, or what ``--params`` sets). ``--mass-scale`` is then a change the
+autopilot does not know of, as a payload added since it was tuned, for the companion's
+hover-thrust estimate to find. The autopilots' defaults would be a value the SITL's own
+controllers do not fly; the true (mass-scaled) value would hide the mismatch.
 """
 
 from __future__ import annotations
@@ -174,7 +185,23 @@ class ParamStore:
                 raise ConfigError(str(path), str(name), f"{why} (parameters: {known})")
 
 
-def param_store(profile: str) -> ParamStore:
+PX4_HOVER = ("MPC_THR_HOVER", 0.5, 0.1, 0.8)  # name, the autopilot's default, range
+ARDUCOPTER_HOVER = ("MOT_THST_HOVER", 0.35, 0.2, 0.8)
+
+
+def hover_spec(profile: str, hover_thrust: float | None = None) -> ParamSpec:
+    """The profile's hover-thrust parameter (module docstring), default ``hover_thrust``
+    clamped to its range (None: the autopilot's own default)."""
+    name, default, lo, hi = PX4_HOVER if profile == "px4" else ARDUCOPTER_HOVER
+    value = default if hover_thrust is None else min(max(float(hover_thrust), lo), hi)
+    return ParamSpec(name, value, REAL32, lo, hi,
+                     "hover thrust (normalized collective): the vehicle file's m g / F_max")
+
+
+def param_store(profile: str, hover_thrust: float | None = None) -> ParamStore:
+    """The profile's parameters; ``hover_thrust``: the vehicle file's ``m g / F_max``, the
+    hover parameter's value (None: the autopilot's default)."""
+    hover = hover_spec(profile, hover_thrust)
     if profile == "px4":
-        return ParamStore(PX4_PARAMS, int_bytewise=True)
-    return ParamStore(ARDUPILOT_PARAMS, int_bytewise=False)
+        return ParamStore((*PX4_PARAMS, hover), int_bytewise=True)
+    return ParamStore((*ARDUPILOT_PARAMS, hover), int_bytewise=False)

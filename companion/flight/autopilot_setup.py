@@ -83,22 +83,26 @@ def encode_param(kind: AutopilotKind, value: float, param_type: int) -> float:
     return to_wire(value, param_type, kind is AutopilotKind.PX4)
 
 
-def _exchange(flight, name: str, encode):
+def _exchange(flight, name: str, encode, tries: int = PARAM_TRIES,
+              timeout_s: float = PARAM_TIMEOUT_S):
     """Send ``encode()`` (a PARAM_REQUEST_READ or PARAM_SET of ``name``) until the
-    autopilot's PARAM_VALUE for it arrives (retried); returns it, or None."""
+    autopilot's PARAM_VALUE for it arrives (``tries`` of ``timeout_s``); returns it, or
+    None."""
     key = ("param", name)
-    for _ in range(PARAM_TRIES):
+    for _ in range(tries):
         flight._pending_acks.pop(key, None)
         flight.link.send(encode())
-        if flight._pump(PARAM_TIMEOUT_S, lambda: key in flight._pending_acks):
+        if flight._pump(timeout_s, lambda: key in flight._pending_acks):
             return flight._pending_acks.pop(key)
     return None
 
 
-def read_param(flight, name: str):
+def read_param(flight, name: str, tries: int = PARAM_TRIES,
+               timeout_s: float = PARAM_TIMEOUT_S):
     """The autopilot's PARAM_VALUE for ``name`` (retried), or None."""
     return _exchange(flight, name, lambda: flight.link.mav.param_request_read_encode(
-        flight.options.target_system, flight.link.autopilot[1], name.encode(), -1))
+        flight.options.target_system, flight.link.autopilot[1], name.encode(), -1),
+        tries, timeout_s)
 
 
 def write_param(flight, name: str, value: float, param_type: int):

@@ -69,6 +69,7 @@ def control_step(flight) -> None:
         flight._stop(End.WATCHDOG, f"watchdog: {why}")
         return
     flight.setpoints.command(flight.output, state.t_s, cmd)
+    flight.thrust_scale.step(flight, state)
     flight._last_sample = sample
     flight.steps += 1
     flight.monitor.check_load(flight, state.t_s)

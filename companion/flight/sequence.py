@@ -32,6 +32,7 @@ from companion.flight import handback, startup
 from companion.flight.control_step import control_step, hold_step
 from companion.flight.status import LoopMonitor
 from companion.flight.stream_health import StreamHealth, limits_for
+from companion.flight.thrust_scale import ThrustScale
 from companion.flight.types import (
     AutopilotInfo,
     End,
@@ -72,6 +73,7 @@ class Flight:
         self.on_status = on_status  # callback(one-line status), about once a second
         self.timing = timing
         self.setpoints = SetpointSender(link, vehicle, options.target_system)
+        self.thrust_scale = ThrustScale(vehicle, options.hover_thrust_estimate)
         self.tracker = StateTracker()
         self.ap = AutopilotInfo()
         self.output = options.output

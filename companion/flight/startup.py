@@ -64,6 +64,7 @@ def choose_output(flight) -> None:
     flight.output, why = choose(ap.kind, ap.version, flight.output)
     flight._say(why)
     check_parameters(flight, flight.options.configure_autopilot)
+    flight.thrust_scale.prepare(flight)  # the hover thrust's start value (its parameter)
     limits = limits_for(flight.output, flight.options.rate_hz)
     flight.attitude_health.limits = flight.position_health.limits = limits
 

@@ -65,6 +65,9 @@ class FlightOptions:
     limits: WatchdogLimits = field(default_factory=WatchdogLimits)
     anchor_to_vehicle: bool = True  # replays: move the log's start above the vehicle
     match_heading: bool = False  # replays: turn the log onto the vehicle's heading
+    # attitude and rates output: SET_ATTITUDE_TARGET thrust through the hover-thrust estimate
+    # (companion/flight/thrust_scale.py); False: the vehicle file's map, estimate observed
+    hover_thrust_estimate: bool = True
 
 
 @dataclass

@@ -19,6 +19,9 @@ class SetpointSender:
         self.link = link
         self.allocation = ActuatorAllocation(vehicle)
         self.hover_thrust = self.allocation.thrust_to_normalized(vehicle.weight_N)
+        # SET_ATTITUDE_TARGET's thrust map, f (N) -> [0, 1]; the flight installs its
+        # hover-thrust scale here (companion/flight/thrust_scale.py)
+        self.thrust_to_normalized = self.allocation.thrust_to_normalized
         self.target_system = target_system
 
     def hold(self, output: Output, t_s: float, R_body_to_ned, airborne: bool) -> None:  # noqa: N803
@@ -41,10 +44,10 @@ class SetpointSender:
             self.actuator(t_s, self.allocation.to_controls(cmd.thrust_N, cmd.moment_frd_Nm))
         elif output is Output.RATES:
             self.rates(t_s, cmd.body_rates_frd_rad_s,
-                       self.allocation.thrust_to_normalized(max(cmd.thrust_N, 0.0)))
+                       self.thrust_to_normalized(max(cmd.thrust_N, 0.0)))
         else:
             self.attitude(t_s, so3.rotation_to_quaternion(cmd.R_d), cmd.omega_d_frd_rad_s,
-                          self.allocation.thrust_to_normalized(max(cmd.thrust_N, 0.0)))
+                          self.thrust_to_normalized(max(cmd.thrust_N, 0.0)))
 
     def actuator(self, t_s: float, controls) -> None:
         self.link.send(self.link.mav.set_actuator_control_target_encode(

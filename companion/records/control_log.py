@@ -1,7 +1,10 @@
 """The per-step control log (docs/design.md, "Flight records").
 
 One CSV row per control step: time, vehicle state, the reference sample the controller saw,
-the true reference where known, the controller's estimates, the commands and the errors.
+the true reference where known, the controller's estimates, the commands and the errors,
+and the hover-thrust estimate (``hover_thrust_est``, normalized: the collective that hovers,
+companion/vehicle/hover_thrust.py; empty (NaN) where there is none: ``companion sim``,
+actuator output).
 CSV with a header opens in pandas (``pandas.read_csv``) and PlotJuggler. Rows are flushed
 at least once a second of log time, so a crash or Ctrl-C loses at most the last second.
 
@@ -38,6 +41,7 @@ COLUMNS = (
     "fdx_N", "fdy_N", "fdz_N",
     "qd_w", "qd_x", "qd_y", "qd_z", "pd_rad_s", "qd_rad_s", "rd_rad_s",
     "pos_err_m", "att_err_deg",
+    "hover_thrust_est",
 )
 
 _NAN3 = (math.nan, math.nan, math.nan)
@@ -181,7 +185,7 @@ class ControlLogWriter(LogWriter):
 
     def write(self, state: VehicleState, ref: ReferenceSample, cmd: Command,
               diagnostics: Diagnostics | None, truth=None, pos_err_m: float = math.nan,
-              att_err_deg: float = math.nan) -> None:
+              att_err_deg: float = math.nan, hover_thrust_est: float = math.nan) -> None:
         if self._out.error is not None:
             return
         q = so3.rotation_to_quaternion(state.R_body_to_ned)
@@ -200,7 +204,7 @@ class ControlLogWriter(LogWriter):
             ref.t_s, *ref.pos_ned_m, ref.yaw_rad, int(ref.is_new),
             *true, *est_v, *est_a,
             cmd.thrust_N, *cmd.moment_frd_Nm, *cmd.thrust_vector_ned_N, *qd,
-            *cmd.omega_d_frd_rad_s, pos_err_m, att_err_deg,
+            *cmd.omega_d_frd_rad_s, pos_err_m, att_err_deg, hover_thrust_est,
         ), when):
             self.rows += 1
         if state.t_s - self._last_flush_t >= self._flush_interval_s:

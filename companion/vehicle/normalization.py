@@ -18,6 +18,12 @@ thrust in [0, 1], and the mixer is linear, ``m = S u``, with the columns of ``S`
 Hence, with nothing saturated, ``u = (k_rp Mx, k_rp My, k_y Mz, f / F_max)`` exactly, and
 ``T_i = Tmax_i (S u)_i = (A [f, M])_i``: the mixer is the exact inverse of the normalization.
 A full roll or pitch command (``|u| = 1``) swings the most-loaded rotor over its whole range.
+
+Hover. By this normalization the vehicle hovers at ``u_file = m g / F_max``
+(:func:`file_hover_thrust`; the f450: 0.433). SET_ATTITUDE_TARGET's thrust uses the same map,
+``u = f / F_max``, times the hover-thrust estimate's correction ``u_h / u_file``
+(:mod:`companion.vehicle.hover_thrust`, docs/design.md, "Hover thrust estimate"): exactly
+this map while the estimate equals ``u_file``.
 """
 
 from __future__ import annotations
@@ -52,6 +58,13 @@ class ActuatorScales:
         """``(f (N), M (N m))`` for normalized controls; inverse of :meth:`normalize`."""
         k, ky = self.roll_pitch_scale_per_Nm, self.yaw_scale_per_Nm
         return thrust * self.max_collective_thrust_N, (roll / k, pitch / k, yaw / ky)
+
+
+def file_hover_thrust(vehicle: VehicleModel, scales: ActuatorScales | None = None) -> float:
+    """``u_file = m g / F_max``: the normalized collective that hovers by the vehicle file
+    (``scales``: the file's :func:`actuator_scales`, computed when not given)."""
+    scales = scales or actuator_scales(vehicle)
+    return vehicle.weight_N / scales.max_collective_thrust_N
 
 
 def actuator_scales(vehicle: VehicleModel) -> ActuatorScales:
