@@ -205,7 +205,8 @@ def test_live_target_from_its_first_seconds_or_the_stated_default():
                               jitter_fraction=0.2, rng=rng)
     choice = auto_gains.for_live_target(_Watched(poses))
     assert choice.info["preset"] == "noisy-extended-2mm"
-    assert choice.gains.paper.h2_m_s2 >= 3.0  # its future is unseen: the preset's at least
+    preset_h2 = load_gains("noisy-extended-2mm").paper.h2_m_s2
+    assert choice.gains.paper.h2_m_s2 >= preset_h2  # its future is unseen: the preset's at least
     assert choice.gains.paper.kalman.measurement_sigma_m == pytest.approx(0.002, rel=0.3)
     assert "its first" in choice.info["why"] and "unseen" in choice.info["why"]
     for nothing in (None, poses.slice(np.arange(5))):

@@ -1,16 +1,25 @@
 # EXTENSION beyond the paper, for a target seen at about 30 Hz with +-20 % jitter and 10 mm of
-# position noise (F450): a constant-jerk Kalman filter on the samples replaces the paper's
-# derivative filters and feeds the same projection filter (so thrust stays positive and
-# bounded), the position loop uses the measured velocity, and the position stiffness is a
-# parameter (2 here, the paper's value, which the sweep of scripts/noisy_references.py found
-# best once the Kalman filter was in). The Lee baseline's Kalman filter is set alike.
+# position noise (F450), picked by the noisy-references campaign (docs/noisy-references.md):
+# circle 2.81 cm, target 2.92 cm (lee-kf 3.60 and 4.97 cm), commanded thrust positive throughout.
+# - a constant-jerk Kalman filter on the samples replaces the paper's derivative filters and
+#   feeds the same projection filter (so |g1| <= h2 sqrt(1 + eps0): thrust positive, bounded);
+# - the position loop uses the measured velocity;
+# - stiffness k_x 2 (the paper's), and k_alpha close under Lemma 1's cap
+#   g - h2 sqrt(1 + eps0) - k_x (margin about 0.07 m/s^2: |f_d| >= 0.1 N in the worst case);
+# - h2 2.1 m/s^2 covers the built-in target's peak acceleration (2.14 m/s^2, clipped by 2 %);
+# - saturation length 0.7 m: tanh(e_x / 0.7) for the paper's tanh(e_x), the small-error
+#   stiffness scaled by 1 / 0.7 while Lemma 1's bounds stay (docs/paper-notes.md, "eq. (pos5):
+#   saturation length");
+# - alpha_x 1.99 (Gain2 needs < 2), alpha_f 4 (Gain4 needs > alpha_x).
+# The Lee baseline's Kalman filter is set alike.
 description: extended controller (Kalman estimator) for noisy (10 mm), low-rate (30 Hz) targets
 paper:
-  position: {k_alpha: 4.0, alpha_x: 1.5, alpha_f: 3.0, stiffness_s2: 2.0, feedback: velocity}
-  reference_filters: {gamma21_s: 0.04, h2_m_s2: 3.0, eps0: 0.1}
+  position: {k_alpha: 5.54, alpha_x: 1.99, alpha_f: 4.0, stiffness_s2: 2.0, saturation_length_m: 0.7,
+             feedback: velocity}
+  reference_filters: {gamma21_s: 0.05, h2_m_s2: 2.1, eps0: 0.1}
   attitude_filter: {gamma3_s: 0.01, gamma4_s: 0.01}
   attitude: {k_R_N_m: 13.05, k_Omega_N_m_s: 0.783}
   estimator: {type: kalman, snap_psd: 100.0, measurement_sigma_m: 0.01}
 lee:
-  kalman_snap_psd: 20.0
+  kalman_snap_psd: 100.0
   kalman_measurement_sigma_m: 0.01
