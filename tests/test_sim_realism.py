@@ -57,9 +57,9 @@ def fly(monkeypatch, reference: str = "hover", **options):
     seen, truth, built = [], [], {}
     make_controller, make_physics = sim_module.build_controller, sim_module.physics_on_reference
 
-    def controller(kind, mass_kg, inertia, *rest):
+    def controller(kind, mass_kg, inertia, *rest, **options):
         built["controller"] = (mass_kg, inertia)
-        return _Recording(make_controller(kind, mass_kg, inertia, *rest), seen)
+        return _Recording(make_controller(kind, mass_kg, inertia, *rest, **options), seen)
 
     def physics(vehicle, *rest):
         built["body"] = vehicle
@@ -273,3 +273,20 @@ def test_bad_realism_through_the_command_line_is_one_line_and_exit_2():
                               capture_output=True, text=True, timeout=60)
         assert proc.returncode == 2 and says in proc.stderr, proc.stderr
         assert "Traceback" not in proc.stderr and proc.stdout == ""
+
+
+def test_a_yaw_saturated_heading_step_sinks_with_lagging_rotor_speeds(tmp_path):
+    """A 3 rad heading step saturates yaw: the controller swaps the rotor pairs at a constant
+    commanded total. A lag on thrust would keep the total (0.00 cm off); a lag on rotor
+    speed, as real motors have, dips it mid-swap and the vehicle sinks (rotorpy's vehicle,
+    flown by the same controller, about 10 cm)."""
+    path = tmp_path / "yaw-step.yaml"
+    path.write_text("type: step\nstart_ned_m: [0.0, 0.0, -1.5]\nstep_ned_m: [0.0, 0.0, 0.0]\n"
+                    "step_time_s: 1.0\nyaw_rad: 0.0\nyaw_step_rad: 3.0\n")
+    trajectory = load_trajectory(str(path))
+    ideal = run_simulation(F450, GAINS, trajectory, SimConfig(duration_s=4.0))
+    lagged = run_simulation(F450, GAINS, trajectory, SimConfig(duration_s=4.0,
+                                                               motor_lag_ms=30.0))
+    assert ideal.metrics["saturated_steps"] > 100 and ideal.pos_error_m.max() < 1e-3
+    assert 0.03 < lagged.pos_error_m.max() < 0.2
+    assert lagged.metrics["motor_lag"] is True and lagged.metrics["motor_lag_ms"] == 30.0
