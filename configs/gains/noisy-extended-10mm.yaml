@@ -1,12 +1,13 @@
 # EXTENSION beyond the paper, for a target seen at about 30 Hz with +-20 % jitter and 10 mm of
 # position noise (F450), picked by the noisy-references campaign (docs/noisy-references.md):
-# circle 2.81 cm, target 2.92 cm (lee-kf 3.60 and 4.97 cm), commanded thrust positive throughout.
+# circle 2.85 cm, target 3.12 cm (lee-kf 3.60 and 4.98 cm), commanded thrust positive throughout.
 # - a constant-jerk Kalman filter on the samples replaces the paper's derivative filters and
 #   feeds the same projection filter (so |g1| <= h2 sqrt(1 + eps0): thrust positive, bounded);
 # - the position loop uses the measured velocity;
 # - stiffness k_x 2 (the paper's), and k_alpha close under Lemma 1's cap
-#   g - h2 sqrt(1 + eps0) - k_x (margin about 0.07 m/s^2: |f_d| >= 0.1 N in the worst case);
-# - h2 2.1 m/s^2 covers the built-in target's peak acceleration (2.14 m/s^2, clipped by 2 %);
+#   g - h2 sqrt(1 + eps0) - k_x (margin about 0.05 m/s^2: |f_d| >= 0.08 N in the worst case);
+# - h2 2.5 m/s^2 (|g1| <= 2.62) covers the built-in target's peak acceleration (2.57 m/s^2 at
+#   seed 1, the campaign's);
 # - saturation length 0.7 m: tanh(e_x / 0.7) for the paper's tanh(e_x), the small-error
 #   stiffness scaled by 1 / 0.7 while Lemma 1's bounds stay (docs/paper-notes.md, "eq. (pos5):
 #   saturation length");
@@ -14,9 +15,9 @@
 # The Lee baseline's Kalman filter is set alike.
 description: extended controller (Kalman estimator) for noisy (10 mm), low-rate (30 Hz) targets
 paper:
-  position: {k_alpha: 5.54, alpha_x: 1.99, alpha_f: 4.0, stiffness_s2: 2.0, saturation_length_m: 0.7,
+  position: {k_alpha: 5.13, alpha_x: 1.99, alpha_f: 4.0, stiffness_s2: 2.0, saturation_length_m: 0.7,
              feedback: velocity}
-  reference_filters: {gamma21_s: 0.05, h2_m_s2: 2.1, eps0: 0.1}
+  reference_filters: {gamma21_s: 0.05, h2_m_s2: 2.5, eps0: 0.1}
   attitude_filter: {gamma3_s: 0.01, gamma4_s: 0.01}
   attitude: {k_R_N_m: 13.05, k_Omega_N_m_s: 0.783}
   estimator: {type: kalman, snap_psd: 100.0, measurement_sigma_m: 0.01}

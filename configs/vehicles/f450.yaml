@@ -17,7 +17,7 @@ inertia_kg_m2: [0.029, 0.029, 0.055]  # kg m^2: principal moments Jxx, Jyy, Jzz 
 # rpm linear in u). Real ESC + fixed-pitch prop sets fall in between; 0.3 is our assumed value
 # for this class, not a measurement: measure yours on a thrust stand and set THR_MDL_FAC to it.
 thrust_curve_factor: 0.3
-motor_time_constant_s: 0.03           # s, first-order lag from commanded to actual rotor thrust
+motor_time_constant_s: 0.03           # s, first-order lag of rotor speed (thrust goes as speed squared)
 drag_coefficient_N_per_m_s: 0.0       # N per m/s of air-relative velocity; 0 = the paper's model
 
 # PX4 quad X (geometry "quad_x"): 1 front-right ccw, 2 rear-left ccw, 3 front-left cw,

@@ -18,7 +18,7 @@ inertia_kg_m2: [0.0820, 0.0845, 0.1377]    # kg m^2: principal moments Jxx, Jyy,
 # The paper's inputs are rotor thrusts, so the motor command maps linearly to thrust:
 # thrust = max_thrust_N * ((1 - k) u + k u^2) with k = 0.
 thrust_curve_factor: 0.0
-motor_time_constant_s: 0.03                # s, first-order rotor-thrust lag (the paper has none)
+motor_time_constant_s: 0.03                # s, first-order rotor-speed lag (the paper has none)
 drag_coefficient_N_per_m_s: 0.0            # N per m/s; the paper's model has no drag
 
 # max_thrust_N: N per rotor (4 x 25 N = 100 N, thrust-to-weight 2.35); not given in the paper.
