@@ -148,6 +148,9 @@ def _build(args):
         if not value > 0:
             raise ValueError(f"{name} must be positive, got {value}")
     vehicle = load_vehicle(args.vehicle)
+    if args.no_motor_lag and args.motor_lag_ms is not None:
+        raise ValueError(f"--no-motor-lag and --motor-lag-ms {args.motor_lag_ms:g} contradict "
+                         "each other: give one (--motor-lag-ms 0 also means no lag)")
     realism = build_realism(vehicle, seed=args.seed, **realism_options(args))
     config = SitlConfig(profile=AutopilotKind(args.autopilot), clock=Clock(args.clock),
                         speed=args.speed,

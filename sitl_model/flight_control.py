@@ -180,9 +180,10 @@ class AttitudeRateController:
             rate_sp = self.attitude_rate_setpoint(r, r_sp)
             if ff is not None:
                 rate_sp = la.add(rate_sp, la.mat_t_vec(r, la.mat_vec(r_sp, ff)))
-        lim = self.max_rates_rad_s
-        rate_sp = tuple(_clip(v, -m, m) for v, m in zip(rate_sp, lim, strict=True))
-        if not all(math.isfinite(v) for v in rate_sp):
+        (l0, l1, l2), (v0, v1, v2) = self.max_rates_rad_s, rate_sp
+        rate_sp = (_clip(v0, -l0, l0), _clip(v1, -l1, l1), _clip(v2, -l2, l2))
+        isfinite = math.isfinite
+        if not (isfinite(rate_sp[0]) and isfinite(rate_sp[1]) and isfinite(rate_sp[2])):
             raise ValueError(f"rate setpoint is not finite: {rate_sp!r}")
         self.rate_setpoint_rad_s = rate_sp
         return (*self._rate_control(dt, rate_sp, w), _clip(thrust_normalized, 0.0, 1.0))
@@ -367,9 +368,11 @@ class PositionController:
         """``(q_sp [w, x, y, z], normalized thrust)`` for one control step."""
         dt = _check_dt(dt)
         targets = setpoint.pos_ned_m or (None, None, None)
-        if not (all(c is None or math.isfinite(c) for c in targets)
-                and all(math.isfinite(c) for c in setpoint.vel_ned_m_s)
-                and math.isfinite(setpoint.yaw_rad)):
+        isfinite = math.isfinite  # written out, not generators: this runs every tick
+        (t0, t1, t2), (v0, v1, v2) = targets, setpoint.vel_ned_m_s
+        if not ((t0 is None or isfinite(t0)) and (t1 is None or isfinite(t1))
+                and (t2 is None or isfinite(t2)) and isfinite(v0) and isfinite(v1)
+                and isfinite(v2) and isfinite(setpoint.yaw_rad)):
             raise ValueError(f"position setpoint is not finite: {setpoint!r}")
         x, v = state.pos_ned_m, state.vel_ned_m_s
         vel_sp = [float(c) for c in setpoint.vel_ned_m_s]

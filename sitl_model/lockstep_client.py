@@ -46,6 +46,9 @@ class FlightRecord:
     wall_s: float = 0.0
     sim_s: float = 0.0
     answers: int = 0
+    # per answer: from its attitude sample's arrival (decoded) to its send call (the client's
+    # own work; the send itself, and a vehicle it wakes, are not in it)
+    answer_s: list = field(default_factory=list)
 
 
 class LockstepClient:
@@ -86,11 +89,16 @@ class LockstepClient:
         self._recv("HEARTBEAT")
         interval = 1e6 / self.rate_hz
         # attitude at the control rate, position at its own rate, nothing this client ignores
+        # but the heartbeat (each message is a datagram the client reads and decodes: the
+        # lockstep benchmark, sitl_model/bench.py, measures the cycle, not the streams)
+        ignored = (mav.MAVLINK_MSG_ID_ATTITUDE, mav.MAVLINK_MSG_ID_ODOMETRY,
+                   mav.MAVLINK_MSG_ID_HIGHRES_IMU, mav.MAVLINK_MSG_ID_ATTITUDE_TARGET,
+                   mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, mav.MAVLINK_MSG_ID_GPS_RAW_INT,
+                   mav.MAVLINK_MSG_ID_SYS_STATUS, mav.MAVLINK_MSG_ID_EXTENDED_SYS_STATE,
+                   mav.MAVLINK_MSG_ID_BATTERY_STATUS, mav.MAVLINK_MSG_ID_HOME_POSITION)
         for msg_id, us in ((mav.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, interval),
                            (mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED, 1e6 / self.position_rate_hz),
-                           (mav.MAVLINK_MSG_ID_ATTITUDE, -1), (mav.MAVLINK_MSG_ID_ODOMETRY, -1),
-                           (mav.MAVLINK_MSG_ID_HIGHRES_IMU, -1),
-                           (mav.MAVLINK_MSG_ID_ATTITUDE_TARGET, -1)):
+                           *((msg_id, -1) for msg_id in ignored)):
             if self._command(mav.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, us) != 0:
                 raise RuntimeError(f"vehicle refused the interval of message {msg_id}")
         t0 = None
@@ -118,12 +126,19 @@ class LockstepClient:
                     break
         record = FlightRecord()
         duration = plan.hover_s + plan.circle_s
-        wall0 = time.perf_counter()
+        clock = time.perf_counter
+        wall0 = clock()
         t_start, t_prev = None, None
+        conn = self.conn
         while True:
-            msg = self.conn.recv_match(blocking=True, timeout=1.0)
+            # recv_msg and select directly: recv_match's timeout and type bookkeeping is work
+            # this loop does not need, at every message
+            msg = conn.recv_msg()
             if msg is None:
-                raise TimeoutError("vehicle stopped streaming")
+                if not conn.select(1.0):
+                    raise TimeoutError("vehicle stopped streaming")
+                continue
+            arrived = clock()
             kind = msg.get_type()
             if kind == "LOCAL_POSITION_NED":
                 self.pos, self.vel = (msg.x, msg.y, msg.z), (msg.vx, msg.vy, msg.vz)
@@ -138,13 +153,15 @@ class LockstepClient:
             state = VehicleState(t, self.pos, self.vel, r,
                                  (msg.rollspeed, msg.pitchspeed, msg.yawspeed))
             q_sp, thrust = self.position_ctrl.update(dt, state, plan.setpoint(t - t_start))
-            self._send(self.attitude_ctrl.update(dt, state, q_sp, thrust))
+            controls = self.attitude_ctrl.update(dt, state, q_sp, thrust)
+            record.answer_s.append(clock() - arrived)
+            self._send(controls)
             record.answers += 1
             record.times_s.append(t - t_start)
             record.positions.append(self.pos)
             if t - t_start >= duration:
                 break
-        record.wall_s = time.perf_counter() - wall0
+        record.wall_s = clock() - wall0
         record.sim_s = t_prev - t_start
         return record
 

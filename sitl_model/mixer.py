@@ -125,7 +125,8 @@ class Mixer:
             thrust: float) -> tuple[tuple[float, ...], MixerSaturation]:
         """``(rotor thrusts (N), saturation)`` for normalized controls."""
         outputs, sat = self.mix_normalized(roll, pitch, yaw, thrust)
-        return tuple(m * top for m, top in zip(outputs, self._tops, strict=True)), sat
+        # list comprehensions, not generators, in the per-tick path: half the cost
+        return tuple([m * top for m, top in zip(outputs, self._tops, strict=True)]), sat
 
     def mix_full(self, roll: float, pitch: float, yaw: float, thrust: float) -> MixerOutput:
         """:meth:`mix` plus the normalized outputs and the ESC (motor) commands."""
@@ -142,7 +143,8 @@ class Mixer:
                        thrust: float) -> tuple[tuple[float, ...], MixerSaturation]:
         """``(m_i in [0, 1], saturation)``: the algorithm of the module docstring."""
         raw = (roll, pitch, yaw, thrust)
-        if not all(math.isfinite(v) for v in raw):
+        isfinite = math.isfinite
+        if not (isfinite(roll) and isfinite(pitch) and isfinite(yaw) and isfinite(thrust)):
             raise ValueError(f"mixer input is not finite: {raw!r}")
         r, p, y = _clip(roll, -1.0, 1.0), _clip(pitch, -1.0, 1.0), _clip(yaw, -1.0, 1.0)
         t = _clip(thrust, 0.0, 1.0)
@@ -155,7 +157,7 @@ class Mixer:
         eps = self._EPS
         if min(out) >= -eps and max(out) <= 1.0 + eps:  # fits (to round-off)
             sat = MixerSaturation(inputs_clipped=True) if inputs_clipped else NO_SATURATION
-            return tuple(_clip(m, 0.0, 1.0) for m in out), sat
+            return tuple([_clip(m, 0.0, 1.0) for m in out]), sat
         s_rp, shift = 1.0, 0.0
         if min(mid) < -eps or max(mid) > 1.0 + eps:
             # (b), (c): per-rotor roll/pitch share in units of the collective column

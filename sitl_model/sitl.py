@@ -172,9 +172,10 @@ class SitlVehicle:
         state = self._published_state or self._measure()
         if msg_id in _GLOBAL_IDS:  # home is at the local origin's north/east, on the ground
             return global_messages(self.enc, msg_id, t, state, p.ground_z_ned_m)
-        return state_messages(self.enc, msg_id, t, state,
-                              (p.specific_force_frd_m_s2(), state.omega_frd_rad_s),
-                              ap.last_attitude_target)
+        # the accelerometer only for the message that carries it (it costs a wrench)
+        imu = ((p.specific_force_frd_m_s2(), state.omega_frd_rad_s)
+               if msg_id == mav.MAVLINK_MSG_ID_HIGHRES_IMU else None)
+        return state_messages(self.enc, msg_id, t, state, imu, ap.last_attitude_target)
 
     def _measure(self):
         state = self.physics.vehicle_state()
@@ -305,8 +306,10 @@ class SitlVehicle:
             got_setpoint |= self.handler.is_setpoint(msg)
             for reply in replies:
                 self._send(link, reply)
-        if any(link.unsigned_sources for link in self.links.links):
-            self._report_unsigned()
+        for link in self.links.links:
+            if link.unsigned_sources:
+                self._report_unsigned()
+                break
         return got_setpoint
 
     def step(self) -> None:

@@ -100,7 +100,8 @@ def time_boot_ms(t_s: float) -> int:
 def state_messages(enc, msg_id: int, t_s: float, state, imu, attitude_target):
     """The message ``msg_id`` for vehicle ``state`` (a VehicleState) at time ``t_s``.
 
-    ``imu``: (specific force FRD m/s^2, gyro rad/s); ``attitude_target``: (q, rates, thrust).
+    ``imu``: (specific force FRD m/s^2, gyro rad/s), needed for HIGHRES_IMU only (None will
+    do for the others); ``attitude_target``: (q, rates, thrust).
     Returns None for ids this module does not build.
     """
     r = state.R_body_to_ned

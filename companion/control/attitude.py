@@ -35,7 +35,7 @@ from __future__ import annotations
 import math
 
 from companion.control import so3
-from companion.control.linalg3 import IDENTITY, Mat3, Vec3, cross, mat_mul, mat_t_mul, mat_vec
+from companion.control.linalg3 import IDENTITY, Mat3, Vec3, cross, mat_t_mul
 
 HEADING_SINGULAR_SIN = 0.02  # |x_Bd x z_Bc| below this: heading held (about 1.1 degrees)
 HEADING_TURN_RATE_RAD_S = 2.0 * math.pi  # fastest turn of R_c about z_Bc (see desired_attitude)
@@ -69,41 +69,46 @@ def desired_attitude(f_d: Vec3, yaw_rad: float, previous: Mat3 | None,
 
     If f_d vanishes (which Lemma 1's gain condition excludes) the previous thrust axis is kept.
     """
+    # written out (the cross products of linalg3.cross, the same operations): this runs at
+    # every control step
     fx, fy, fz = f_d
     n = math.sqrt(fx * fx + fy * fy + fz * fz)
     if n > 1e-9:
-        z = (fx / n, fy / n, fz / n)
+        z0, z1, z2 = fx / n, fy / n, fz / n
+    elif previous is not None:
+        z0, z1, z2 = previous[2], previous[5], previous[8]
     else:
-        z = (previous[2], previous[5], previous[8]) if previous is not None else (0.0, 0.0, 1.0)
-    c = cross((math.cos(yaw_rad), math.sin(yaw_rad), 0.0), z)
-    s = math.sqrt(c[0] * c[0] + c[1] * c[1] + c[2] * c[2])
+        z0, z1, z2 = 0.0, 0.0, 1.0
+    hx, hy = math.cos(yaw_rad), math.sin(yaw_rad)
+    c0, c1, c2 = hy * z2 - 0.0 * z1, 0.0 * z0 - hx * z2, hx * z1 - hy * z0  # x_Bd x z_Bc
+    s = math.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
     held = s < HEADING_SINGULAR_SIN
     if previous is not None:
         # the frame continuing the previous one: y from the previous x axis
-        cp = cross((previous[0], previous[3], previous[6]), z)
-        sp = math.sqrt(cp[0] * cp[0] + cp[1] * cp[1] + cp[2] * cp[2])
+        px, py, pz = previous[0], previous[3], previous[6]
+        q0, q1, q2 = py * z2 - pz * z1, pz * z0 - px * z2, px * z1 - py * z0
+        sp = math.sqrt(q0 * q0 + q1 * q1 + q2 * q2)
         if sp > 1e-9:
-            y_cont = (-cp[0] / sp, -cp[1] / sp, -cp[2] / sp)
+            u0, u1, u2 = -q0 / sp, -q1 / sp, -q2 / sp  # y_cont
             if held:
-                c, s = cp, sp
+                c0, c1, c2, s = q0, q1, q2, sp
             else:
-                y = (-c[0] / s, -c[1] / s, -c[2] / s)
-                cos_t = y_cont[0] * y[0] + y_cont[1] * y[1] + y_cont[2] * y[2]
-                zy = cross(z, y_cont)
-                sin_t = zy[0] * y[0] + zy[1] * y[1] + zy[2] * y[2]
+                y0, y1, y2 = -c0 / s, -c1 / s, -c2 / s
+                cos_t = u0 * y0 + u1 * y1 + u2 * y2
+                v0, v1, v2 = z1 * u2 - z2 * u1, z2 * u0 - z0 * u2, z0 * u1 - z1 * u0  # z x y_cont
+                sin_t = v0 * y0 + v1 * y1 + v2 * y2
                 if math.atan2(sin_t, cos_t) ** 2 > max_turn_rad * max_turn_rad:
                     turn = math.copysign(max_turn_rad, sin_t)
                     ct, st = math.cos(turn), math.sin(turn)
-                    y = (ct * y_cont[0] + st * zy[0], ct * y_cont[1] + st * zy[1],
-                         ct * y_cont[2] + st * zy[2])
-                    x = cross(y, z)
-                    return (x[0], y[0], z[0], x[1], y[1], z[1], x[2], y[2], z[2]), True
+                    y = (ct * u0 + st * v0, ct * u1 + st * v1, ct * u2 + st * v2)
+                    x = cross(y, (z0, z1, z2))
+                    return (x[0], y[0], z0, x[1], y[1], z1, x[2], y[2], z2), True
     if s < 1e-9:  # no usable heading and no usable previous frame: any axis normal to z
-        c = cross((0.0, 1.0, 0.0) if abs(z[1]) < 0.9 else (1.0, 0.0, 0.0), z)
-        s = math.sqrt(c[0] * c[0] + c[1] * c[1] + c[2] * c[2])
-    y = (-c[0] / s, -c[1] / s, -c[2] / s)  # y_Bc = -(x_Bd x z_Bc) / |x_Bd x z_Bc|
-    x = cross(y, z)  # x_Bc = y_Bc x z_Bc
-    return (x[0], y[0], z[0], x[1], y[1], z[1], x[2], y[2], z[2]), held
+        c0, c1, c2 = cross((0.0, 1.0, 0.0) if abs(z1) < 0.9 else (1.0, 0.0, 0.0), (z0, z1, z2))
+        s = math.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
+    y0, y1, y2 = -c0 / s, -c1 / s, -c2 / s  # y_Bc = -(x_Bd x z_Bc) / |x_Bd x z_Bc|
+    x0, x1, x2 = y1 * z2 - y2 * z1, y2 * z0 - y0 * z2, y0 * z1 - y1 * z0  # x_Bc = y_Bc x z_Bc
+    return (x0, y0, z0, x1, y1, z1, x2, y2, z2), held
 
 
 class AttitudeReferenceFilter:
@@ -144,14 +149,14 @@ class AttitudeReferenceFilter:
 
     def acceleration(self, r_d: Mat3, omega_d: Vec3, r_c: Mat3) -> tuple[Vec3, Vec3]:
         """Omega_d' by eq. (att4), corrected; also returns e_R(R_d, R_c)."""
-        e_r, e_mat, _ = so3.attitude_error_and_E(r_d, r_c)
+        e_r, ew = so3.attitude_error_and_E_times(r_d, r_c, omega_d)  # e_Rdc and E Omega_d
         ig3, ig4 = self._inv_g3, self._inv_g4
         wx, wy, wz = omega_d
-        ew = mat_vec(e_mat, omega_d)
+        ex, ey, ez = e_r
         return (
-            -ig4 * (wx + ig3 * e_r[0]) - e_r[0] - ig3 * ew[0],
-            -ig4 * (wy + ig3 * e_r[1]) - e_r[1] - ig3 * ew[1],
-            -ig4 * (wz + ig3 * e_r[2]) - e_r[2] - ig3 * ew[2],
+            -ig4 * (wx + ig3 * ex) - ex - ig3 * ew[0],
+            -ig4 * (wy + ig3 * ey) - ey - ig3 * ew[1],
+            -ig4 * (wz + ig3 * ez) - ez - ig3 * ew[2],
         ), e_r
 
     def advance(self, dt_s: float, r_c_from: Mat3, r_c_to: Mat3) -> None:
@@ -169,13 +174,14 @@ class AttitudeReferenceFilter:
         w_c = so3.log(mat_t_mul(r_c_from, r_c_to)) if n > 1 else None
         r_d, (wx, wy, wz) = self.R_d, self.omega_d
         r_c = r_c_from
+        acceleration, mul_exp = self.acceleration, so3.mul_exp
         for i in range(n):
             if i:
                 s = i / n  # the Euler step takes its derivative at the sub-step start
-                r_c = mat_mul(r_c_from, so3.exp((s * w_c[0], s * w_c[1], s * w_c[2])))
-            (ax, ay, az), _ = self.acceleration(r_d, (wx, wy, wz), r_c)
+                r_c = mul_exp(r_c_from, (s * w_c[0], s * w_c[1], s * w_c[2]))
+            (ax, ay, az), _ = acceleration(r_d, (wx, wy, wz), r_c)
             wx, wy, wz = wx + h * ax, wy + h * ay, wz + h * az
-            r_d = mat_mul(r_d, so3.exp((h * wx, h * wy, h * wz)))  # eq. (att3) on the group
+            r_d = mul_exp(r_d, (h * wx, h * wy, h * wz))  # eq. (att3) on the group
         self.R_d, self.omega_d = r_d, (wx, wy, wz)
 
 
@@ -186,19 +192,44 @@ def moment_law(r: Mat3, omega: Vec3, r_d: Mat3, omega_d: Vec3, omega_d_dot: Vec3
     ``M = -k_R e_R - k_Omega e_Omega + Omega x J Omega - J (hat(Omega) R^T R_d Omega_d
     - R^T R_d Omega_d')`` with e_R, e_Omega of eqs. (A2), (A3).
     """
-    p = mat_t_mul(r, r_d)  # R^T R_d, shared by e_R (whose Q = R_d^T R is p^T) and e_Omega
-    k = 0.5 / math.sqrt(max(1.0 + p[0] + p[4] + p[8], 1e-12))
-    e_r = (k * (p[5] - p[7]), k * (p[6] - p[2]), k * (p[1] - p[3]))  # eq. (A2)
-    w_d = mat_vec(p, omega_d)
-    e_w = (omega[0] - w_d[0], omega[1] - w_d[1], omega[2] - w_d[2])  # eq. (A3)
-    a_d = mat_vec(p, omega_d_dot)
-    gyro = cross(omega, mat_vec(inertia, omega))
-    wxw = cross(omega, w_d)
-    ff = mat_vec(inertia, (wxw[0] - a_d[0], wxw[1] - a_d[1], wxw[2] - a_d[2]))
+    # written out (linalg3's mat_t_mul, mat_vec and cross, the same operations): this runs
+    # at every control step
+    a0, a1, a2, a3, a4, a5, a6, a7, a8 = r
+    b0, b1, b2, b3, b4, b5, b6, b7, b8 = r_d
+    # P = R^T R_d, shared by e_R (whose Q = R_d^T R is P^T) and e_Omega
+    p0 = a0 * b0 + a3 * b3 + a6 * b6
+    p1 = a0 * b1 + a3 * b4 + a6 * b7
+    p2 = a0 * b2 + a3 * b5 + a6 * b8
+    p3 = a1 * b0 + a4 * b3 + a7 * b6
+    p4 = a1 * b1 + a4 * b4 + a7 * b7
+    p5 = a1 * b2 + a4 * b5 + a7 * b8
+    p6 = a2 * b0 + a5 * b3 + a8 * b6
+    p7 = a2 * b1 + a5 * b4 + a8 * b7
+    p8 = a2 * b2 + a5 * b5 + a8 * b8
+    k = 0.5 / math.sqrt(max(1.0 + p0 + p4 + p8, 1e-12))
+    e_r = (k * (p5 - p7), k * (p6 - p2), k * (p1 - p3))  # eq. (A2)
+    o0, o1, o2 = omega
+    d0, d1, d2 = omega_d
+    w0 = p0 * d0 + p1 * d1 + p2 * d2  # R^T R_d Omega_d
+    w1 = p3 * d0 + p4 * d1 + p5 * d2
+    w2 = p6 * d0 + p7 * d1 + p8 * d2
+    e_w = (o0 - w0, o1 - w1, o2 - w2)  # eq. (A3)
+    d0, d1, d2 = omega_d_dot
+    u0 = p0 * d0 + p1 * d1 + p2 * d2  # R^T R_d Omega_d'
+    u1 = p3 * d0 + p4 * d1 + p5 * d2
+    u2 = p6 * d0 + p7 * d1 + p8 * d2
+    j0, j1, j2, j3, j4, j5, j6, j7, j8 = inertia
+    h0 = j0 * o0 + j1 * o1 + j2 * o2  # J Omega
+    h1 = j3 * o0 + j4 * o1 + j5 * o2
+    h2 = j6 * o0 + j7 * o1 + j8 * o2
+    g0, g1, g2 = o1 * h2 - o2 * h1, o2 * h0 - o0 * h2, o0 * h1 - o1 * h0  # Omega x J Omega
+    v0 = o1 * w2 - o2 * w1 - u0  # hat(Omega) R^T R_d Omega_d - R^T R_d Omega_d'
+    v1 = o2 * w0 - o0 * w2 - u1
+    v2 = o0 * w1 - o1 * w0 - u2
     moment = (
-        -k_r * e_r[0] - k_omega * e_w[0] + gyro[0] - ff[0],
-        -k_r * e_r[1] - k_omega * e_w[1] + gyro[1] - ff[1],
-        -k_r * e_r[2] - k_omega * e_w[2] + gyro[2] - ff[2],
+        -k_r * e_r[0] - k_omega * e_w[0] + g0 - (j0 * v0 + j1 * v1 + j2 * v2),
+        -k_r * e_r[1] - k_omega * e_w[1] + g1 - (j3 * v0 + j4 * v1 + j5 * v2),
+        -k_r * e_r[2] - k_omega * e_w[2] + g2 - (j6 * v0 + j7 * v1 + j8 * v2),
     )
     return moment, e_r, e_w
 

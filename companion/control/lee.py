@@ -45,7 +45,6 @@ from companion.control.gains import KalmanSettings
 from companion.control.linalg3 import (
     Mat3,
     Vec3,
-    add,
     cross,
     dot,
     from_columns,
@@ -55,7 +54,6 @@ from companion.control.linalg3 import (
     scale,
     sub,
 )
-from companion.control.so3 import vee
 from companion.control.thrust import ThrustLaw, thrust_axis_cosine, thrust_magnitude
 from companion.control.types import (
     Command,
@@ -119,13 +117,51 @@ def unit_vector_derivatives(u: Vec3, du: Vec3, ddu: Vec3) -> tuple[Vec3, Vec3, V
     With ``r = |u|``: ``n r = u`` gives ``n' = (u' - n r') / r``, ``r' = n . u'``, and
     ``n'' = (u'' - 2 n' r' - n r'') / r``, ``r'' = n' . u' + n . u''``.
     """
-    r = norm(u)
-    n = scale(1.0 / r, u)
-    r1 = dot(n, du)
-    n1 = scale(1.0 / r, sub(du, scale(r1, n)))
-    r2 = dot(n1, du) + dot(n, ddu)
-    n2 = scale(1.0 / r, sub(ddu, add(scale(2.0 * r1, n1), scale(r2, n))))
-    return n, n1, n2
+    # written out (linalg3's norm, scale, dot, sub, add: the same operations in their order)
+    u0, u1, u2 = u
+    d0, d1, d2 = du
+    e0, e1, e2 = ddu
+    k = 1.0 / math.sqrt(u0 * u0 + u1 * u1 + u2 * u2)  # 1 / r
+    n0, n1, n2 = k * u0, k * u1, k * u2
+    r1 = n0 * d0 + n1 * d1 + n2 * d2
+    m0, m1, m2 = k * (d0 - r1 * n0), k * (d1 - r1 * n1), k * (d2 - r1 * n2)  # n'
+    r2 = (m0 * d0 + m1 * d1 + m2 * d2) + (n0 * e0 + n1 * e1 + n2 * e2)
+    t = 2.0 * r1
+    return ((n0, n1, n2), (m0, m1, m2),
+            (k * (e0 - (t * m0 + r2 * n0)), k * (e1 - (t * m1 + r2 * n1)),
+             k * (e2 - (t * m2 + r2 * n2))))
+
+
+def _cross_derivatives(a: Vec3, da: Vec3, dda: Vec3, b: Vec3, db: Vec3,
+                       ddb: Vec3) -> tuple[Vec3, Vec3, Vec3]:
+    """``c = a x b`` and its first two time derivatives, ``c' = a' x b + a x b'`` and
+    ``c'' = a'' x b + 2 a' x b' + a x b''``, written out (linalg3's cross, add and scale:
+    the same operations in their order)."""
+    a0, a1, a2 = a
+    p0, p1, p2 = da
+    q0, q1, q2 = dda
+    b0, b1, b2 = b
+    s0, s1, s2 = db
+    t0, t1, t2 = ddb
+    return ((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0),
+            ((p1 * b2 - p2 * b1) + (a1 * s2 - a2 * s1),
+             (p2 * b0 - p0 * b2) + (a2 * s0 - a0 * s2),
+             (p0 * b1 - p1 * b0) + (a0 * s1 - a1 * s0)),
+            (((q1 * b2 - q2 * b1) + 2.0 * (p1 * s2 - p2 * s1)) + (a1 * t2 - a2 * t1),
+             ((q2 * b0 - q0 * b2) + 2.0 * (p2 * s0 - p0 * s2)) + (a2 * t0 - a0 * t2),
+             ((q0 * b1 - q1 * b0) + 2.0 * (p0 * s1 - p1 * s0)) + (a0 * t1 - a1 * t0)))
+
+
+def _vee_rt(c0: Vec3, c1: Vec3, c2: Vec3, x0: Vec3, x1: Vec3, x2: Vec3) -> Vec3:
+    """``vee(R^T X)`` for ``R`` and ``X`` given by their columns: only the six entries of
+    ``linalg3.mat_t_mul`` that vee reads (entry (i, j) is ``c_i . x_j``, in its order)."""
+    s1 = c0[0] * x1[0] + c0[1] * x1[1] + c0[2] * x1[2]
+    s2 = c0[0] * x2[0] + c0[1] * x2[1] + c0[2] * x2[2]
+    s3 = c1[0] * x0[0] + c1[1] * x0[1] + c1[2] * x0[2]
+    s5 = c1[0] * x2[0] + c1[1] * x2[1] + c1[2] * x2[2]
+    s6 = c2[0] * x0[0] + c2[1] * x0[1] + c2[2] * x0[2]
+    s7 = c2[0] * x1[0] + c2[1] * x1[1] + c2[2] * x1[2]
+    return (0.5 * (s7 - s5), 0.5 * (s2 - s6), 0.5 * (s3 - s1))
 
 
 class LeeController:
@@ -221,26 +257,22 @@ class LeeController:
         b1d = (cpsi, spsi, 0.0)
         db1d = (-r1 * spsi, r1 * cpsi, 0.0)
         ddb1d = (-r2 * spsi - r1 * r1 * cpsi, r2 * cpsi - r1 * r1 * spsi, 0.0)
-        c = cross(b3, b1d)
-        singular = norm(c) < _SINGULAR_B1
+        singular = norm(cross(b3, b1d)) < _SINGULAR_B1
         if singular:
             b1d, db1d, ddb1d = self._fallback_b1(b3), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
-            c = cross(b3, b1d)
-        dc = add(cross(db3, b1d), cross(b3, db1d))
-        ddc = add(add(cross(ddb3, b1d), scale(2.0, cross(db3, db1d))), cross(b3, ddb1d))
+        c, dc, ddc = _cross_derivatives(b3, db3, ddb3, b1d, db1d, ddb1d)
         b2, db2, ddb2 = unit_vector_derivatives(c, dc, ddc)
-        b1 = cross(b2, b3)
-        db1 = add(cross(db2, b3), cross(b2, db3))
-        ddb1 = add(add(cross(ddb2, b3), scale(2.0, cross(db2, db3))), cross(b2, ddb3))
+        b1, db1, ddb1 = _cross_derivatives(b2, db2, ddb2, b3, db3, ddb3)
 
         R_c = from_columns(b1, b2, b3)
-        W_c = vee(mat_t_mul(R_c, from_columns(db1, db2, db3)))
+        W_c = _vee_rt(b1, b2, b3, db1, db2, db3)  # vee(R_c^T R_c')
         # hat(Omega_c)^2 is symmetric, and vee keeps only the antisymmetric part
-        dW_c = vee(mat_t_mul(R_c, from_columns(ddb1, ddb2, ddb3)))
+        dW_c = _vee_rt(b1, b2, b3, ddb1, ddb2, ddb3)  # vee(R_c^T R_c'')
         self._b1c_prev, self._b3c_prev = b1, b3
 
         # attitude errors and moment
-        e_R = vee(mat_t_mul(R_c, R))  # = vee(R_c^T R - R^T R_c) / 2
+        e_R = _vee_rt(b1, b2, b3, (R[0], R[3], R[6]), (R[1], R[4], R[7]),
+                      (R[2], R[5], R[8]))  # = vee(R_c^T R - R^T R_c) / 2
         RtRc = mat_t_mul(R, R_c)
         W_c_body = mat_vec(RtRc, W_c)
         dW_c_body = mat_vec(RtRc, dW_c)

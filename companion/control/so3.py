@@ -59,6 +59,31 @@ def exp(w: Vec3) -> Mat3:
     )
 
 
+def mul_exp(r: Mat3, w: Vec3) -> Mat3:
+    """``r exp(w)``: :func:`exp` and ``linalg3.mat_mul`` in one, with the same operations in
+    the same order (the same floats), without the intermediate matrix (the attitude filter
+    steps ``R_d`` on the group with it at every control step)."""
+    x, y, z = w
+    t2 = x * x + y * y + z * z
+    if t2 < 1e-8:
+        a = 1.0 - t2 / 6.0
+        b = 0.5 - t2 / 24.0
+    else:
+        t = math.sqrt(t2)
+        a = math.sin(t) / t
+        b = (1.0 - math.cos(t)) / t2
+    bxy, bxz, byz = b * x * y, b * x * z, b * y * z
+    e0, e1, e2 = 1.0 - b * (y * y + z * z), bxy - a * z, bxz + a * y
+    e3, e4, e5 = bxy + a * z, 1.0 - b * (x * x + z * z), byz - a * x
+    e6, e7, e8 = bxz - a * y, byz + a * x, 1.0 - b * (x * x + y * y)
+    r0, r1, r2, r3, r4, r5, r6, r7, r8 = r
+    return (
+        r0 * e0 + r1 * e3 + r2 * e6, r0 * e1 + r1 * e4 + r2 * e7, r0 * e2 + r1 * e5 + r2 * e8,
+        r3 * e0 + r4 * e3 + r5 * e6, r3 * e1 + r4 * e4 + r5 * e7, r3 * e2 + r4 * e5 + r5 * e8,
+        r6 * e0 + r7 * e3 + r8 * e6, r6 * e1 + r7 * e4 + r8 * e7, r6 * e2 + r7 * e5 + r8 * e8,
+    )
+
+
 def log(r: Mat3) -> Vec3:
     """Rotation vector (rad, angle in [0, pi]) of the rotation ``r``; robust near pi."""
     w, x, y, z = rotation_to_quaternion(r)  # w >= 0
@@ -72,8 +97,11 @@ def log(r: Mat3) -> Vec3:
 
 def rotation_angle(r1: Mat3, r2: Mat3) -> float:
     """Geodesic angle (rad, in [0, pi]) between two rotations."""
-    q = mat_t_mul(r1, r2)
-    c = 0.5 * (q[0] + q[4] + q[8] - 1.0)
+    a0, a1, a2, a3, a4, a5, a6, a7, a8 = r1
+    b0, b1, b2, b3, b4, b5, b6, b7, b8 = r2
+    # the trace of R1^T R2: the diagonal of linalg3.mat_t_mul, the same operations
+    c = 0.5 * ((a0 * b0 + a3 * b3 + a6 * b6) + (a1 * b1 + a4 * b4 + a7 * b7)
+               + (a2 * b2 + a5 * b5 + a8 * b8) - 1.0)
     return math.acos(max(-1.0, min(1.0, c)))
 
 
@@ -104,6 +132,36 @@ def attitude_error_and_E(r2: Mat3, r1: Mat3) -> tuple[Vec3, Mat3, float]:
         k * (-q[2] + 2.0 * ez * ex), k * (-q[5] + 2.0 * ez * ey), k * (tr - q[8] + 2.0 * ez * ez),
     )
     return (ex, ey, ez), e_mat, 2.0 - math.sqrt(max(1.0 + tr, 0.0))
+
+
+def attitude_error_and_E_times(r2: Mat3, r1: Mat3, w: Vec3) -> tuple[Vec3, Vec3]:
+    """``(e_R(R2, R1), E(R2, R1) w)``: :func:`attitude_error_and_E` followed by
+    ``linalg3.mat_vec(E, w)``, the same operations in the same order (the same floats),
+    without building E (the attitude filter needs only its product with Omega_d)."""
+    a0, a1, a2, a3, a4, a5, a6, a7, a8 = r1
+    b0, b1, b2, b3, b4, b5, b6, b7, b8 = r2
+    # Q = R1^T R2 (linalg3.mat_t_mul)
+    q0 = a0 * b0 + a3 * b3 + a6 * b6
+    q1 = a0 * b1 + a3 * b4 + a6 * b7
+    q2 = a0 * b2 + a3 * b5 + a6 * b8
+    q3 = a1 * b0 + a4 * b3 + a7 * b6
+    q4 = a1 * b1 + a4 * b4 + a7 * b7
+    q5 = a1 * b2 + a4 * b5 + a7 * b8
+    q6 = a2 * b0 + a5 * b3 + a8 * b6
+    q7 = a2 * b1 + a5 * b4 + a8 * b7
+    q8 = a2 * b2 + a5 * b5 + a8 * b8
+    tr = q0 + q4 + q8
+    k = 0.5 / math.sqrt(max(1.0 + tr, _TRACE_FLOOR))
+    ex, ey, ez = k * (q7 - q5), k * (q2 - q6), k * (q3 - q1)
+    wx, wy, wz = w
+    return (ex, ey, ez), (
+        k * (tr - q0 + 2.0 * ex * ex) * wx + k * (-q3 + 2.0 * ex * ey) * wy
+        + k * (-q6 + 2.0 * ex * ez) * wz,
+        k * (-q1 + 2.0 * ey * ex) * wx + k * (tr - q4 + 2.0 * ey * ey) * wy
+        + k * (-q7 + 2.0 * ey * ez) * wz,
+        k * (-q2 + 2.0 * ez * ex) * wx + k * (-q5 + 2.0 * ez * ey) * wy
+        + k * (tr - q8 + 2.0 * ez * ez) * wz,
+    )
 
 
 def E_matrix(r2: Mat3, r1: Mat3) -> Mat3:  # noqa: N802 - the paper's name

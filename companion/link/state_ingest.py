@@ -73,16 +73,20 @@ class StateTracker:
     def attitude_quaternion(self, msg) -> bool:
         """Take an ATTITUDE_QUATERNION; True if it is a new, valid sample."""
         t = msg.time_boot_ms / 1000.0
-        q = (msg.q1, msg.q2, msg.q3, msg.q4)
-        w = (msg.rollspeed, msg.pitchspeed, msg.yawspeed)
-        if not all(math.isfinite(v) for v in (*q, *w)):
+        # the checks written out, not as generators: this runs for every sample
+        q = q0, q1, q2, q3 = (msg.q1, msg.q2, msg.q3, msg.q4)
+        w = w0, w1, w2 = (msg.rollspeed, msg.pitchspeed, msg.yawspeed)
+        isfinite = math.isfinite
+        if not (isfinite(q0) and isfinite(q1) and isfinite(q2) and isfinite(q3)
+                and isfinite(w0) and isfinite(w1) and isfinite(w2)):
             self.counters.reject("non-finite attitude")
             return False
-        norm = math.sqrt(sum(v * v for v in q))
+        norm = math.sqrt(sum((q0 * q0, q1 * q1, q2 * q2, q3 * q3)))
         if not 0.9 < norm < 1.1:
             self.counters.reject(f"attitude quaternion norm {norm:.3g}")
             return False
-        if any(abs(v) > MAX_ABS_RATE_RAD_S for v in w):
+        if abs(w0) > MAX_ABS_RATE_RAD_S or abs(w1) > MAX_ABS_RATE_RAD_S \
+                or abs(w2) > MAX_ABS_RATE_RAD_S:
             self.counters.reject("body rate beyond 50 rad/s")
             return False
         if self.att_t_s is not None and t <= self.att_t_s:
@@ -104,13 +108,15 @@ class StateTracker:
     def local_position(self, msg) -> bool:
         """Take a LOCAL_POSITION_NED; True if it is a new, valid sample."""
         t = msg.time_boot_ms / 1000.0
-        x = (msg.x, msg.y, msg.z)
-        v = (msg.vx, msg.vy, msg.vz)
-        if not all(math.isfinite(c) for c in (*x, *v)):
+        x = x0, x1, x2 = (msg.x, msg.y, msg.z)
+        v = v0, v1, v2 = (msg.vx, msg.vy, msg.vz)
+        isfinite = math.isfinite
+        if not (isfinite(x0) and isfinite(x1) and isfinite(x2)
+                and isfinite(v0) and isfinite(v1) and isfinite(v2)):
             self.counters.reject("non-finite position")
             return False
-        if any(abs(c) > MAX_ABS_POSITION_M for c in x) or \
-                any(abs(c) > MAX_ABS_VELOCITY_M_S for c in v):
+        if max(abs(x0), abs(x1), abs(x2)) > MAX_ABS_POSITION_M or \
+                max(abs(v0), abs(v1), abs(v2)) > MAX_ABS_VELOCITY_M_S:
             self.counters.reject("position or velocity out of any flight's range")
             return False
         if self.pos_t_s is not None and t < self.pos_t_s:

@@ -78,14 +78,18 @@ class TrackingMetrics:
         x, tp = state.pos_ned_m, truth.pos_ned_m
         e = math.sqrt((x[0] - tp[0]) ** 2 + (x[1] - tp[1]) ** 2 + (x[2] - tp[2]) ** 2)
         a = math.degrees(so3.rotation_angle(state.R_body_to_ned, cmd.R_d))
-        self.add_errors(t_s, e, a, cmd.thrust_N)
+        thrust = cmd.thrust_N
+        self.add_errors(t_s, e, a, thrust)
         if self.steps % _ORTHO_EVERY == 1:
             self.max_ortho = max(self.max_ortho, so3.orthonormality_error(cmd.R_d))
         m = cmd.moment_frd_Nm
-        if all(math.isfinite(v) for v in m) and math.isfinite(cmd.thrust_N):
-            if self.allocation.allocate(cmd.thrust_N, m).clipped.any:
+        m0, m1, m2 = m
+        isfinite = math.isfinite
+        if isfinite(m0) and isfinite(m1) and isfinite(m2) and isfinite(thrust):
+            if self.allocation.clips(thrust, m):
                 self.saturated_steps += 1
-            peak = max(abs(v) / top for v, top in zip(m, self._authority, strict=True))
+            a0, a1, a2 = self._authority
+            peak = max(abs(m0) / a0, abs(m1) / a1, abs(m2) / a2)
             if peak > self.peak_moment_fraction:
                 self.peak_moment_fraction, self.peak_moment_t_s = peak, t_s
         return e, a
@@ -181,18 +185,22 @@ class _Extreme:
     """The running min or max of a series as numpy's ``min`` / ``max`` give it: NaN for no
     value, and NaN when any value is NaN."""
 
-    __slots__ = ("_pick", "_value", "_nan")
+    __slots__ = ("_larger", "_value", "_nan")
 
     def __init__(self, pick):
-        self._pick = pick
+        if pick is not max and pick is not min:
+            raise ValueError(f"_Extreme keeps a max or a min, not {pick!r}")
+        self._larger = pick is max
         self._value: float | None = None
         self._nan = False
 
     def add(self, value: float) -> None:
+        # a comparison, as max() / min() make it: an equal value keeps the one kept
+        current = self._value
         if value != value:
             self._nan = True
-        else:
-            self._value = value if self._value is None else self._pick(self._value, value)
+        elif current is None or (value > current if self._larger else value < current):
+            self._value = value
 
     def value(self) -> float:
         if self._nan or self._value is None:

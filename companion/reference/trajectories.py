@@ -88,6 +88,44 @@ class Channel:
                 coeff *= h.omega_rad_s
         return out
 
+    def derivatives_to_snap(self, t_s: float) -> tuple[float, float, float, float, float]:
+        """:meth:`derivatives` of order 4 (value to snap) written out: the same operations in
+        the same order (the same floats), for the position channels at every control step."""
+        d0, d1, d2, d3, d4 = self.offset + self.rate * t_s, self.rate, 0.0, 0.0, 0.0
+        sin, cos = math.sin, math.cos
+        for h in self.harmonics:
+            w = h.omega_rad_s
+            theta = w * t_s + h.phase_rad
+            s = sin(theta)
+            c = cos(theta)
+            coeff = h.amplitude
+            d0 += coeff * s
+            coeff *= w
+            d1 += coeff * c
+            coeff *= w
+            d2 += coeff * -s
+            coeff *= w
+            d3 += coeff * -c
+            coeff *= w
+            d4 += coeff * s
+        return d0, d1, d2, d3, d4
+
+    def derivatives_to_acceleration(self, t_s: float) -> tuple[float, float, float]:
+        """:meth:`derivatives` of order 2 written out (the same floats), for the heading."""
+        d0, d1, d2 = self.offset + self.rate * t_s, self.rate, 0.0
+        sin, cos = math.sin, math.cos
+        for h in self.harmonics:
+            w = h.omega_rad_s
+            theta = w * t_s + h.phase_rad
+            s = sin(theta)
+            coeff = h.amplitude
+            d0 += coeff * s
+            coeff *= w
+            d1 += coeff * cos(theta)
+            coeff *= w
+            d2 += coeff * -s
+        return d0, d1, d2
+
     def second_derivative_bound(self) -> float:
         """An upper bound on ``|d^2/dt^2|`` over all t: ``sum |a_i| w_i^2``."""
         return sum(abs(h.amplitude) * h.omega_rad_s**2 for h in self.harmonics)
@@ -113,20 +151,13 @@ class SinusoidTrajectory:
         return self.pose(0.0)
 
     def derivatives(self, t_s: float) -> ReferenceDerivatives:
-        x = self.north.derivatives(t_s, 4)
-        y = self.east.derivatives(t_s, 4)
-        z = self.down.derivatives(t_s, 4)
-        psi = self.yaw.derivatives(t_s, 2)
-        return ReferenceDerivatives(
-            pos_ned_m=(x[0], y[0], z[0]),
-            vel_ned_m_s=(x[1], y[1], z[1]),
-            acc_ned_m_s2=(x[2], y[2], z[2]),
-            jerk_ned_m_s3=(x[3], y[3], z[3]),
-            snap_ned_m_s4=(x[4], y[4], z[4]),
-            yaw_rad=psi[0],
-            yaw_rate_rad_s=psi[1],
-            yaw_acc_rad_s2=psi[2],
-        )
+        x0, x1, x2, x3, x4 = self.north.derivatives_to_snap(t_s)
+        y0, y1, y2, y3, y4 = self.east.derivatives_to_snap(t_s)
+        z0, z1, z2, z3, z4 = self.down.derivatives_to_snap(t_s)
+        psi0, psi1, psi2 = self.yaw.derivatives_to_acceleration(t_s)
+        # positional arguments: cheaper than keywords in the frozen dataclass's __init__
+        return ReferenceDerivatives((x0, y0, z0), (x1, y1, z1), (x2, y2, z2), (x3, y3, z3),
+                                    (x4, y4, z4), psi0, psi1, psi2)
 
     def acc_bound_m_s2(self) -> float:
         """An upper bound on ``|acceleration|`` (m/s^2) valid for every t."""

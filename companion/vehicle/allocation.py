@@ -92,6 +92,16 @@ class ActuatorAllocation:
         clipped = ClippedAxes(cr, cp, cy, ct) if (cr or cp or cy or ct) else NOT_CLIPPED
         return Allocation((r, p, y, t), clipped)
 
+    def clips(self, thrust_N: float, moment_Nm: Vec3) -> bool:
+        """Whether :meth:`allocate` would clip any control (``allocate(...).clipped.any``),
+        without building the result; the inputs must be finite (not checked here)."""
+        mx, my, mz = moment_Nm
+        k = self._k_rp
+        r, p, y = k * mx, k * my, self._k_y * mz
+        t = thrust_N / self._f_max
+        return (r > 1.0 or r < -1.0 or p > 1.0 or p < -1.0 or y > 1.0 or y < -1.0
+                or t > 1.0 or t < 0.0)
+
     def to_controls(self, thrust_N: float, moment_Nm: Vec3) -> Controls:
         """``(roll, pitch, yaw, thrust)`` for ``(f, M)``: :meth:`allocate` without the flags."""
         return self.allocate(thrust_N, moment_Nm).controls

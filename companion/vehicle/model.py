@@ -170,9 +170,10 @@ class VehicleModel:
     def rotor_thrusts_for(self, thrust_N: float, moment_Nm: Vec3) -> tuple[float, ...]:
         """Rotor thrusts (N) giving total thrust ``f`` and body moment ``M``; not saturated."""
         mx, my, mz = moment_Nm
-        return tuple(
+        # a list comprehension: a generator here costs twice as much (this runs every step)
+        return tuple([
             a0 * thrust_N + a1 * mx + a2 * my + a3 * mz for a0, a1, a2, a3 in self._allocation_rows
-        )
+        ])
 
     def rotor_thrusts_prioritized(self, thrust_N: float, moment_Nm: Vec3) -> tuple[float, ...]:
         """Rotor thrusts (N) for ``(f, M)`` within ``[0, max_thrust_N]``, giving up the least
@@ -191,7 +192,10 @@ class VehicleModel:
         rows = self._allocation_rows
         tops = self._max_thrusts
         plain = self.rotor_thrusts_for(thrust_N, moment_Nm)
-        if all(0.0 <= t <= top for t, top in zip(plain, tops, strict=True)):
+        for t, top in zip(plain, tops, strict=True):
+            if not 0.0 <= t <= top:
+                break
+        else:
             return plain  # the common case: nothing saturates
         f = min(max(thrust_N, 0.0), self.max_total_thrust_N)
         base = [a0 * f for a0, _, _, _ in rows]
@@ -213,8 +217,18 @@ class VehicleModel:
 
     def wrench_from_thrusts(self, thrusts_N) -> tuple[float, Vec3]:
         """``Gamma T``: ``(f (N), M (N m, body FRD))`` produced by rotor thrusts ``T``."""
+        columns = self._mixing_columns
+        if len(columns) == 4:
+            # a quad, written out: the sums of the loop below in its order (the same floats),
+            # at less than half its cost (the simulator calls this several times a step)
+            (a0, a1, a2, a3), (b0, b1, b2, b3), (c0, c1, c2, c3), (d0, d1, d2, d3) = columns
+            t0, t1, t2, t3 = thrusts_N  # ValueError for another count, as zip(strict=True)
+            return (0.0 + a0 * t0 + b0 * t1 + c0 * t2 + d0 * t3,
+                    (0.0 + a1 * t0 + b1 * t1 + c1 * t2 + d1 * t3,
+                     0.0 + a2 * t0 + b2 * t1 + c2 * t2 + d2 * t3,
+                     0.0 + a3 * t0 + b3 * t1 + c3 * t2 + d3 * t3))
         f = mx = my = mz = 0.0
-        for (c0, c1, c2, c3), t in zip(self._mixing_columns, thrusts_N, strict=True):
+        for (c0, c1, c2, c3), t in zip(columns, thrusts_N, strict=True):
             f += c0 * t
             mx += c1 * t
             my += c2 * t
