@@ -280,13 +280,12 @@ class MultirotorPhysics:
     def _saturate(self, thrusts_N: Sequence[float]) -> tuple[float, ...]:
         if len(thrusts_N) != self._n:
             raise ValueError(f"expected {self._n} rotor thrusts, got {len(thrusts_N)}")
-        out = []
-        for i, (t, top) in enumerate(zip(thrusts_N, self._max_thrust, strict=True)):
-            t = float(t)
-            if not math.isfinite(t):
-                raise ValueError(f"rotor {i + 1} thrust command is not finite: {t!r}")
-            out.append(min(max(t, 0.0), top))
-        return tuple(out)
+        values = [float(t) for t in thrusts_N]
+        if not all(map(math.isfinite, values)):
+            i = next(i for i, t in enumerate(values) if not math.isfinite(t))
+            raise ValueError(f"rotor {i + 1} thrust command is not finite: {values[i]!r}")
+        return tuple([t if 0.0 <= t <= top else (0.0 if t < 0.0 else top)
+                      for t, top in zip(values, self._max_thrust)])
 
     def _set_motors(self, cmd: tuple[float, ...], *, steady: bool) -> None:
         """New commands; ``steady``: the thrusts jump to them (no lag, or a state reset)."""
@@ -304,8 +303,11 @@ class MultirotorPhysics:
         self._cmd, self._lin, self._quad = cmd, lin, quad
         self._decay = 1.0  # d of the module docstring; decay *= exp(-h/tau) each step
         self._w_cmd = self._principal_wrench(cmd)
-        self._w_lin = self._principal_wrench(lin)
-        self._w_quad = self._principal_wrench(quad)
+        if steady:
+            self._w_lin = self._w_quad = (0.0, 0.0, 0.0, 0.0)
+        else:
+            self._w_lin = self._principal_wrench(lin)
+            self._w_quad = self._principal_wrench(quad)
 
     def _total_thrust(self, decay: float) -> float:
         """Total rotor thrust (N) at lag factor ``decay`` (the ``d`` of the module docstring)."""

@@ -141,7 +141,7 @@ def run_simulation(vehicle: VehicleModel, gains: GainSet, trajectory: Trajectory
             if log is not None:
                 log.write(state, sample, cmd, controller.diagnostics, truth, e, a)
             if not (e < DIVERGED_ERROR_M and math.isfinite(cmd.thrust_N)
-                    and all(math.isfinite(c) for c in cmd.moment_frd_Nm)):
+                    and all(map(math.isfinite, cmd.moment_frd_Nm))):
                 diverged, reason = True, f"diverged at t = {t:.3f} s (position error {e:.3g} m)"
                 break
             physics.set_wrench(cmd.thrust_N, cmd.moment_frd_Nm)
