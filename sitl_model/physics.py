@@ -285,7 +285,7 @@ class MultirotorPhysics:
             i = next(i for i, t in enumerate(values) if not math.isfinite(t))
             raise ValueError(f"rotor {i + 1} thrust command is not finite: {values[i]!r}")
         return tuple([t if 0.0 <= t <= top else (0.0 if t < 0.0 else top)
-                      for t, top in zip(values, self._max_thrust)])
+                      for t, top in zip(values, self._max_thrust, strict=True)])
 
     def _set_motors(self, cmd: tuple[float, ...], *, steady: bool) -> None:
         """New commands; ``steady``: the thrusts jump to them (no lag, or a state reset)."""

@@ -120,8 +120,9 @@ def build_realism(
 
     The flown body has its mass and inertia scaled (:func:`perturbed_vehicle`) and ``drag``
     (N/(m/s)) replacing the file's drag coefficient; wind acts through that drag, so wind with
-    none is refused; ``motor_lag_ms`` replaces the file's motor time constant. Gusts draw from ``default_rng([seed, 2])``, sensor noise from
-    ``default_rng([seed, 1])``: adding one never changes the other's draws.
+    none is refused; ``motor_lag_ms`` replaces the file's motor time constant. Gusts draw
+    from ``default_rng([seed, 2])``, sensor noise from ``default_rng([seed, 1])``: adding
+    one never changes the other's draws.
     """
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ValueError(f"--seed must be an integer >= 0, got {seed!r}")

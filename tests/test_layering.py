@@ -24,7 +24,9 @@ ALLOWED = {
     "reference": {"control", "config", "vehicle", "link", "records"},
     "flight": {"control", "config", "vehicle", "link", "records", "reference"},
     "tools": {"control", "config", "vehicle", "link", "records", "reference", "flight"},
-    "cli": {"control", "config", "vehicle", "link", "records", "reference", "flight", "tools"},
+    "campaign": {"control", "config", "vehicle", "records", "reference", "tools"},
+    "cli": {"control", "config", "vehicle", "link", "records", "reference", "flight", "tools",
+            "campaign"},
 }
 # the companion modules sitl_model may import (the simulator stands on these, never on the
 # flight path, the tools, the CLI or the references)

@@ -209,7 +209,8 @@ def cmd_run(args) -> int:
                             target_system=args.target_system,
                             takeoff_altitude_m=args.takeoff_altitude,
                             anchor_to_vehicle=args.anchor == "vehicle",
-                            match_heading=args.match_heading)
+                            match_heading=args.match_heading,
+                            hover_thrust_estimate=args.hover_thrust_estimate == "on")
     if args.max_round_trip_ms is not None:
         if args.max_round_trip_ms > 1000.0:
             raise ValueError(f"--max-round-trip-ms must be in (0, 1000] ms, got "
@@ -377,3 +378,39 @@ def cmd_bench_link(args) -> int:
     from companion.tools.bench_link import bench_link
 
     return print_figures(bench_link(args.seconds, args.rates), args.json)
+
+
+def cmd_campaign(args) -> int:
+    from companion.campaign.run import CampaignOptions, run_campaign
+    from companion.campaign.spec import parse_set_option
+    from companion.campaign.summary import format_summary
+
+    overrides = dict(parse_set_option(text) for text in args.overrides)
+    options = CampaignOptions(out=args.out, workers=args.workers, scheduler=args.scheduler,
+                              fresh=args.fresh, plots=not args.no_plots, worst=args.worst,
+                              report=args.report, parquet=False if args.csv else None,
+                              overrides=overrides, dry_run=args.dry_run)
+    result = run_campaign(args.file, options)
+    if args.dry_run:
+        print(result.notes[0])
+        return 0
+    for note in result.notes:
+        print(f"companion campaign: {note}", file=sys.stderr)
+    if args.json:
+        print_json({**result.summary, "out": str(result.out_dir),
+                    "table": str(result.table) if result.table else None,
+                    "flown": result.flown, "resumed": result.resumed,
+                    "plots": [str(p) for p in result.plots], "report": result.report})
+        return 0
+    print(format_summary(result.summary))
+    print(f"table: {result.table}; summary: {result.out_dir / 'summary.json'}; "
+          f"{len(result.plots)} figure(s) and logs in {result.out_dir}")
+    if result.report:
+        print(f"wrote the tables {', '.join(result.report)} into {args.report}")
+    return 0
+
+
+def cmd_bench_campaign(args) -> int:
+    from companion.campaign.bench import bench_campaign
+
+    return print_figures(bench_campaign(args.draws, args.duration, args.repeat), args.json)

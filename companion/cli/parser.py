@@ -6,8 +6,10 @@ import argparse
 from pathlib import Path
 
 from companion.cli.commands import (
+    cmd_bench_campaign,
     cmd_bench_control,
     cmd_bench_link,
+    cmd_campaign,
     cmd_demo,
     cmd_gains_check,
     cmd_keygen,
@@ -111,6 +113,8 @@ def build_parser() -> argparse.ArgumentParser:
     replay_arguments(sim, "sim")
     sim.set_defaults(handler=cmd_sim)
 
+    campaign_arguments(sub)
+
     gains = sub.add_parser("gains", help="gains tools", description="Gains tools.")
     gains_sub = gains.add_subparsers(dest="gains_command", required=True, metavar="ACTION")
     check = gains_sub.add_parser(
@@ -191,6 +195,11 @@ def build_parser() -> argparse.ArgumentParser:
                           "15 for actuator, 50 for rates, 100 for attitude output): raise it "
                           "only for a link whose delay this vehicle's loops are known to tolerate "
                           "(docs/real-vehicle.md)")
+    run.add_argument("--hover-thrust-estimate", choices=("on", "off"), default="on",
+                     help="attitude and rates output: scale SET_ATTITUDE_TARGET thrust by the "
+                          "hover thrust learnt in flight, started from MPC_THR_HOVER / "
+                          "MOT_THST_HOVER or the vehicle file (off: the file's map; the "
+                          "estimate is still reported; docs/real-vehicle.md; default on)")
     run.set_defaults(handler=cmd_run)
 
     demo = sub.add_parser(
@@ -299,6 +308,21 @@ def build_parser() -> argparse.ArgumentParser:
     link_bench.add_argument("--rates", type=rate_list, default=(250.0, 500.0), metavar="HZ,HZ",
                             help="control rates to measure, comma-separated (default 250,500)")
     link_bench.set_defaults(handler=cmd_bench_link)
+    campaign_bench = bench_sub.add_parser(
+        "campaign", help="campaign throughput (runs/s) on 1 and on 2 worker processes",
+        description="Fly one fixed small campaign (figure8, paper and lee-kf, dispersed mass "
+                    "and wind) on 1 local worker process, then on 2, --repeat times each, and "
+                    "print the median throughput in runs/s of each and their ratio.")
+    campaign_bench.add_argument("--json", action="store_true", help="print the figures as JSON")
+    campaign_bench.add_argument("--draws", type=positive_number(int), default=12, metavar="N",
+                                help="draws of the campaign; it flies 2 runs per draw "
+                                     "(default 12)")
+    campaign_bench.add_argument("--duration", type=positive_number(), default=10.0,
+                                metavar="S", help="simulated seconds per run (default 10)")
+    campaign_bench.add_argument("--repeat", type=positive_number(int), default=3, metavar="N",
+                                help="measurements per worker count; medians are printed "
+                                     "(default 3)")
+    campaign_bench.set_defaults(handler=cmd_bench_campaign)
 
     plot = sub.add_parser(
         "plot", help="figures (PNG) of a flight from its control log",
@@ -318,6 +342,50 @@ def build_parser() -> argparse.ArgumentParser:
                            "beside the log in <log stem>.meta.json; without one, no limits)")
     plot.set_defaults(handler=cmd_plot)
     return parser
+
+
+def campaign_arguments(sub) -> None:
+    """``companion campaign FILE``."""
+    p = sub.add_parser(
+        "campaign", help="fly many simulated flights over dispersions and gains grids",
+        description="Fly the campaign a YAML file describes (docs/campaigns.md): controllers "
+                    "and gains (files or grids over named constants), references, fixed, "
+                    "swept and randomly dispersed simulation settings, each run one companion "
+                    "sim flight. Writes into the output folder the table of every run "
+                    "(results.parquet with pyarrow, results.csv without), summary.json "
+                    "(percentiles per controller and gains, each failure with the companion "
+                    "sim command that replays it) and figures (with matplotlib); prints the "
+                    "summary. Runs already in the folder are not flown again. Exit status 0 "
+                    "whatever the runs did (failures are results), 2 for a bad file or "
+                    "option.")
+    p.add_argument("file", type=Path, metavar="FILE",
+                   help=f"campaign YAML file, or a shipped campaign ({names_of('campaigns')})")
+    p.add_argument("--out", type=Path, default=None, metavar="DIR",
+                   help="output folder (default runs/campaign-<name>/)")
+    p.add_argument("--workers", type=positive_number(int), default=None, metavar="N",
+                   help="local worker processes (default: one per core)")
+    p.add_argument("--scheduler", default=None, metavar="tcp://HOST:8786",
+                   help="fly on the Dask cluster of this scheduler instead (needs "
+                        "pip install 'geometric-companion[campaign]' here and on the workers)")
+    p.add_argument("--fresh", action="store_true",
+                   help="discard the results already in the output folder and fly everything "
+                        "(needed when the campaign file changed since they were flown)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="overrides",
+                   help="override runs, seed or a sim: field of the file, e.g. --set "
+                        "duration_s=4 --set runs=3 (repeatable; the value is read as YAML)")
+    p.add_argument("--report", type=Path, default=None, metavar="PAGE.md",
+                   help="regenerate the tables of this docs page from the results (the file's "
+                        "report: section; between <!-- campaign-table: ID --> markers)")
+    p.add_argument("--worst", type=positive_number(int, allow_zero=True), default=3,
+                   metavar="N", help="fly the N worst runs again with a control log and draw "
+                                     "them (default 3)")
+    p.add_argument("--no-plots", action="store_true", help="no figures, no re-flown runs")
+    p.add_argument("--csv", action="store_true",
+                   help="write results.csv even when pyarrow is installed")
+    p.add_argument("--dry-run", action="store_true",
+                   help="check the file and print how many flights it makes; fly nothing")
+    p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    p.set_defaults(handler=cmd_campaign)
 
 
 def gains_help() -> str:

@@ -1,5 +1,5 @@
 # The paper's controller (no extension) tuned for a target seen at about 30 Hz with +-20 %
-# jitter and 2 mm of position noise (F450). Found by scripts/noisy_references.py: the
+# jitter and 2 mm of position noise (F450). Found by the noisy-references campaign: the
 # derivative filters amplify noise by about 1 / (gamma1 gamma2), so they need much longer time
 # constants than on clean samples (docs/paper-notes.md, "Noisy samples"); the nominal 0.01 s diverges here.
 description: paper's controller for noisy (2 mm), low-rate (30 Hz) targets
