@@ -19,6 +19,7 @@ from pathlib import Path
 
 from companion.campaign.flight import fly
 from companion.campaign.plan import RunSpec
+from companion.campaign.report import finite_metric
 
 MAX_CURVES = 12
 INSTALL_HINT = "matplotlib is not installed (pip install 'geometric-companion[plot]')"
@@ -33,17 +34,6 @@ def _matplotlib():
     return Figure, FigureCanvasAgg
 
 
-def _value(row: dict, key: str) -> float | None:
-    v = row.get(key)
-    if v is None or isinstance(v, bool):
-        return None
-    try:
-        x = float(v)
-    except (TypeError, ValueError):
-        return None
-    return x if math.isfinite(x) else None
-
-
 def case_name(row: dict) -> str:
     """``controller: gains label``, or the label alone when it names the controller."""
     label = row["gains_label"]
@@ -52,7 +42,7 @@ def case_name(row: dict) -> str:
 
 def error_key(rows: list[dict]) -> str:
     """The RMS error figure to rank and draw: t >= 5 s, or all t when no flight got there."""
-    if any(_value(r, "rms_position_error_m") is not None for r in rows):
+    if any(finite_metric(r, "rms_position_error_m") is not None for r in rows):
         return "rms_position_error_m"
     return "rms_position_error_all_m"
 
@@ -61,8 +51,8 @@ def worst_rows(rows: list[dict], count: int) -> list[dict]:
     """The ``count`` worst runs: failed ones first (in run order), then the largest error."""
     key = error_key(rows)
     failed = sorted((r for r in rows if r.get("failed")), key=lambda r: r["run"])
-    rest = sorted((r for r in rows if not r.get("failed") and _value(r, key) is not None),
-                  key=lambda r: -_value(r, key))
+    rest = sorted((r for r in rows if not r.get("failed") and finite_metric(r, key) is not None),
+                  key=lambda r: -finite_metric(r, key))
     return (failed + rest)[:count]
 
 
@@ -80,7 +70,7 @@ def plot_distributions(rows: list[dict], out_dir: Path) -> list[Path]:
         groups.setdefault(case_name(row), []).append(row)
 
     def median(members):
-        values = [_value(r, rms_key) for r in members]
+        values = [finite_metric(r, rms_key) for r in members]
         values = [v for v in values if v is not None]
         return float(np.median(values)) if values else math.inf
 
@@ -92,7 +82,8 @@ def plot_distributions(rows: list[dict], out_dir: Path) -> list[Path]:
     for i, (key, title) in enumerate(panels):
         ax = fig.add_subplot(1, len(panels), i + 1)
         for name in names:
-            values = sorted(v for v in (_value(r, key) for r in groups[name]) if v is not None)
+            values = sorted(v for v in (finite_metric(r, key) for r in groups[name])
+                            if v is not None)
             if values:
                 share = np.arange(1, len(values) + 1) / len(groups[name])
                 ax.step(np.array(values) * 100.0, share, where="post", label=name)

@@ -118,7 +118,8 @@ def _label(rf: RowField, value) -> str:
     return str(value)
 
 
-def _metric(row: dict, name: str) -> float | None:
+def finite_metric(row: dict, name: str) -> float | None:
+    """``row[name]`` as a finite float, or None (missing, boolean, text, NaN or infinite)."""
     v = row.get(name)
     if v is None or isinstance(v, bool):
         return None
@@ -151,13 +152,13 @@ class _Cell:
         t, members = self.t, self.members
         if not members:
             return ""
-        flown = [(r, _metric(r, t.metric)) for r in members if not r.get("failed")]
+        flown = [(r, finite_metric(r, t.metric)) for r in members if not r.get("failed")]
         flown = [(r, v) for r, v in flown if v is not None]
         if t.pick == "value":
             row = members[0]
             if row.get("failed"):
                 return "inf" if row.get("diverged") else "refused"
-            self.value = _metric(row, t.metric)
+            self.value = finite_metric(row, t.metric)
             return "n/a" if self.value is None else self._fmt(self.value)
         if not flown:
             return "diverged"
@@ -169,8 +170,8 @@ class _Cell:
         self.value = best
         if not t.positive_thrust:
             return self._fmt(best)
-        positive = [(r, v) for r, v in flown if (_metric(r, "min_thrust_cmd_N") or 0.0) > 0.0]
-        thrust = _metric(best_row, "min_thrust_cmd_N")
+        positive = [(r, v) for r, v in flown if (finite_metric(r, "min_thrust_cmd_N") or 0.0) > 0.0]
+        thrust = finite_metric(best_row, "min_thrust_cmd_N")
         if positive:
             self.positive_value = min(v for _, v in positive)
         if thrust is not None and thrust > 0.0:

@@ -39,18 +39,18 @@ def vee(s: Mat3) -> Vec3:
     return (0.5 * (s[7] - s[5]), 0.5 * (s[2] - s[6]), 0.5 * (s[3] - s[1]))
 
 
+def _rodrigues(t2: float) -> tuple[float, float]:
+    """``(sin(t) / t, (1 - cos t) / t^2)`` for ``t^2 = t2``; a Taylor series to O(t^4) near 0."""
+    if t2 < 1e-8:
+        return 1.0 - t2 / 6.0, 0.5 - t2 / 24.0
+    t = math.sqrt(t2)
+    return math.sin(t) / t, (1.0 - math.cos(t)) / t2
+
+
 def exp(w: Vec3) -> Mat3:
     """Rotation matrix of the rotation vector ``w`` (rad), Rodrigues' formula."""
     x, y, z = w
-    t2 = x * x + y * y + z * z
-    if t2 < 1e-8:
-        # Taylor series: a = sin(t)/t, b = (1 - cos t)/t^2, to O(t^4)
-        a = 1.0 - t2 / 6.0
-        b = 0.5 - t2 / 24.0
-    else:
-        t = math.sqrt(t2)
-        a = math.sin(t) / t
-        b = (1.0 - math.cos(t)) / t2
+    a, b = _rodrigues(x * x + y * y + z * z)
     bxy, bxz, byz = b * x * y, b * x * z, b * y * z
     return (
         1.0 - b * (y * y + z * z), bxy - a * z, bxz + a * y,
@@ -64,14 +64,7 @@ def mul_exp(r: Mat3, w: Vec3) -> Mat3:
     the same order (the same floats), without the intermediate matrix (the attitude filter
     steps ``R_d`` on the group with it at every control step)."""
     x, y, z = w
-    t2 = x * x + y * y + z * z
-    if t2 < 1e-8:
-        a = 1.0 - t2 / 6.0
-        b = 0.5 - t2 / 24.0
-    else:
-        t = math.sqrt(t2)
-        a = math.sin(t) / t
-        b = (1.0 - math.cos(t)) / t2
+    a, b = _rodrigues(x * x + y * y + z * z)
     bxy, bxz, byz = b * x * y, b * x * z, b * y * z
     e0, e1, e2 = 1.0 - b * (y * y + z * z), bxy - a * z, bxz + a * y
     e3, e4, e5 = bxy + a * z, 1.0 - b * (x * x + z * z), byz - a * x
