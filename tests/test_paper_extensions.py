@@ -32,6 +32,17 @@ DT = 1.0 / 250.0
 IDENTITY = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
 
 
+def _lemma1(g):
+    """Lemma 1 for the F450 and paper gains ``g``: the projection's bound on |g1| (m/s^2) and
+    the bounds on |f_d| (N), m (g - bound - k_x - k_alpha) > 0 and
+    m (g + bound + sqrt(3) (k_x + k_alpha))."""
+    bound = g.h2_m_s2 * math.sqrt(1.0 + g.eps0)
+    m = F450.mass_kg
+    lower = m * (GRAVITY_M_S2 - bound - g.stiffness_s2 - g.k_alpha)
+    assert lower > 0.0
+    return bound, lower, m * (GRAVITY_M_S2 + bound + math.sqrt(3) * (g.stiffness_s2 + g.k_alpha))
+
+
 def _tilt_about_x(angle_rad: float):
     c, s = math.cos(angle_rad), math.sin(angle_rad)
     return (1.0, 0.0, 0.0, 0.0, c, -s, 0.0, s, c)
@@ -56,11 +67,7 @@ def test_thrust_stays_within_lemma1_for_any_disturbance_reading(readings, x_d):
     180 degrees and at most m (g + h2 sqrt(1+eps0) + sqrt(3) (k_x + k_alpha))."""
     g = OBSERVER.paper
     c = build_controller("paper", F450.mass_kg, F450.inertia_kg_m2, OBSERVER, DT)
-    bound = g.h2_m_s2 * math.sqrt(1.0 + g.eps0)
-    m = F450.mass_kg
-    lower = m * (GRAVITY_M_S2 - bound - g.stiffness_s2 - g.k_alpha)
-    upper = m * (GRAVITY_M_S2 + bound + math.sqrt(3) * (g.stiffness_s2 + g.k_alpha))
-    assert lower > 0.0
+    bound, lower, upper = _lemma1(g)
     for k, (vel, rot, speed) in enumerate(readings):
         vel = tuple(speed * c for c in vel)  # up to 400 m/s: any reading at all
         state = VehicleState(k * DT, (0.0, 0.0, 0.0), vel, rot, (0.0, 0.0, 0.0))
@@ -233,11 +240,7 @@ def test_saturation_length_keeps_lemma1(errors_m, length_m, attitude):
     gains = replace(gains, paper=replace(gains.paper, saturation_length_m=length_m))
     g = gains.paper
     c = build_controller("paper", F450.mass_kg, F450.inertia_kg_m2, gains, DT)
-    bound = g.h2_m_s2 * math.sqrt(1.0 + g.eps0)
-    m = F450.mass_kg
-    lower = m * (GRAVITY_M_S2 - bound - g.stiffness_s2 - g.k_alpha)
-    upper = m * (GRAVITY_M_S2 + bound + math.sqrt(3) * (g.stiffness_s2 + g.k_alpha))
-    assert lower > 0.0
+    bound, lower, upper = _lemma1(g)
     for k, e in enumerate(errors_m):
         state = VehicleState(k * DT, e, (0.0, 0.0, 0.0), attitude, (0.0, 0.0, 0.0))
         c.step(state, ReferenceSample(k * DT, (0.0, 0.0, 0.0), 0.0, True))
