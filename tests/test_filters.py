@@ -67,7 +67,9 @@ def test_discretisation_is_exact_on_irregular_steps(gammas):
     for t, u, (g_xd, g_vd, g1) in zip(times, inputs, ref, strict=True):
         filters.update(t - prev_t, tuple(u))
         prev_t = t
-        assert np.allclose(filters.g_xd, g_xd, atol=1e-9, rtol=1e-9)
+        # exact for each step rounded to 10 ps (companion/control/discretize.py): a step of
+        # 1 ms is off by up to 5e-9 of itself, the ramp it integrates alike
+        assert np.allclose(filters.g_xd, g_xd, atol=1e-8, rtol=1e-8)
         assert np.allclose(filters.g_vd, g_vd, atol=1e-7, rtol=1e-7)  # RK4 reference error
         assert np.allclose(filters.g1, g1, atol=1e-7, rtol=1e-7)  # conditioning of (x_fd, g_fd, g1)
 

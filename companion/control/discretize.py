@@ -3,23 +3,30 @@
 The reference filters are linear and time-invariant; stepping them with matrix exponentials
 is exact for any time step, so they stay right on the irregular steps of a jittery link. The
 matrix exponential is computed in plain floats (scaling and squaring of a Taylor series; for
-the small, well-conditioned matrices here it is accurate to round-off) and cached per distinct
-``dt``. Vehicle timestamps come in whole milliseconds or microseconds, so a link repeats a few
-step lengths and nearly every step is a cache hit; a miss costs a few tens of microseconds.
+the small, well-conditioned matrices here it is accurate to round-off) and cached per step
+length rounded to 10 ps (``STEP_RESOLUTION_DIGITS``), the step it is exact for. Vehicle timestamps
+come in whole milliseconds or microseconds, so a link repeats a few step lengths; but their
+differences as floats do not repeat (12.345 - 12.343 is 0.0019999999999988916, and the
+artefact changes with the absolute time), so a cache keyed by the raw difference missed all
+flight long, and a miss costs about 0.35 ms (5x5 exponential of the paper's filter chain, one
+core of this machine): at 500 Hz a sixth of the period. Rounded to 10 ps they hit: the
+artefact is a few float ulps of the absolute time, below 4 ps for flights shorter than
+10^4 s, and the rounding moves a step by at most 5 ps.
 """
 
 from __future__ import annotations
 
 import math
 from collections import OrderedDict
+from operator import mul
 
 Matrix = list[list[float]]
+STEP_RESOLUTION_DIGITS = 11  # steps are cached and discretised rounded to 10 ps
 
 
 def _matmul(a: Matrix, b: Matrix) -> Matrix:
-    n = len(a)
     cols = list(zip(*b, strict=True))
-    return [[sum(a[i][k] * cols[j][k] for k in range(n)) for j in range(n)] for i in range(n)]
+    return [[sum(map(mul, row, col)) for col in cols] for row in a]
 
 
 def expm(a: Matrix, dt: float) -> Matrix:
@@ -48,8 +55,8 @@ class FirstOrderHold:
 
     ``step(dt)`` returns ``(Phi, G0, G1)`` with
     ``s(t + dt) = Phi s(t) + G0 u(t) + G1 (u(t + dt) - u(t))``, from the exponential of the
-    augmented matrix ``[[A, B, 0], [0, 0, 1/dt], [0, 0, 0]] dt`` (one scalar input).
-    Cached per distinct ``dt``.
+    augmented matrix ``[[A, B, 0], [0, 0, 1/dt], [0, 0, 0]] dt`` (one scalar input), for
+    ``dt`` rounded to 10 ps (module docstring), cached per rounded ``dt``.
     """
 
     def __init__(self, a: Matrix, b: list[float], cache_size: int = 64):
@@ -59,6 +66,7 @@ class FirstOrderHold:
         self._cache_size = cache_size
 
     def step(self, dt: float) -> tuple:
+        dt = round(dt, STEP_RESOLUTION_DIGITS)
         cached = self._cache.get(dt)
         if cached is not None:
             return cached

@@ -2,8 +2,10 @@
 
 For each control rate it starts ``sitl-vehicle`` (realtime clock, loop at that rate) in a
 child process, flies a hover with the paper's controller over UDP loopback, and measures:
-the sustained loop rate and overruns (attitude samples that arrived but were not answered
-before the next one), the latency from a state message's arrival to the command's send
+the sustained loop rate, overruns (attitude samples that arrived but were not answered
+before the next one arrived: the companion's ``skipped_samples``) and the vehicle's own missed
+ticks (fewer attitude samples than the wall time at the rate asks: the SITL's pacing, not the
+companion's), the latency from a state message's arrival to the command's send
 (median, p99), and the CPU time per cycle split into decode, control and encode.
 """
 
@@ -52,9 +54,12 @@ class _CycleTimes:
 
     def __init__(self):
         self.cycles: list[tuple[float, float, float]] = []
+        self.skipped: list[int] = []  # the flight's skipped_samples after each step
+        self.flight = None
 
     def control_cycle(self, msg, started_s: float, ended_s: float) -> None:
         self.cycles.append((getattr(msg, "_arrival", started_s), started_s, ended_s))
+        self.skipped.append(self.flight.skipped_samples if self.flight is not None else 0)
 
 
 def _measure(rate_hz: float, seconds: float) -> dict:
@@ -86,12 +91,15 @@ def _measure(rate_hz: float, seconds: float) -> dict:
     options = FlightOptions(duration_s=seconds, arm=True, land_at_end=False, rate_hz=rate_hz)
     timing = _CycleTimes()
     flight = Flight(link, vehicle, controller, factory, options, timing=timing)
+    timing.flight = flight
     try:
         flight.run()
     finally:
         link.close()
         stop_process(child)
-    cycles = timing.cycles[int(rate_hz):]  # after the first second of control
+    first = int(rate_hz)  # after the first second of control
+    cycles = timing.cycles[first:]
+    skipped = timing.skipped[-1] - timing.skipped[first]
     latency = sorted((t1 - arrival) * 1e6 for arrival, _, t1 in cycles)
     total = sorted((t1 - t0) * 1e6 for _, t0, t1 in cycles)
     control = sorted(t * 1e6 for t in step_times[int(rate_hz):])
@@ -100,7 +108,8 @@ def _measure(rate_hz: float, seconds: float) -> dict:
     key = f"{int(rate_hz)}hz"
     return {
         f"loop_rate_{key}": (len(cycles) - 1) / wall,
-        f"overruns_{key}": max(0, round(expected - (len(cycles) - 1))),
+        f"overruns_{key}": skipped,
+        f"vehicle_missed_ticks_{key}": max(0, round(expected - (len(cycles) - 1))),
         f"latency_us_median_{key}": statistics.median(latency),
         f"latency_us_p99_{key}": latency[int(0.99 * len(latency))],
         f"decode_us_median_{key}": statistics.median(link.decode_s) * 1e6,  # per message
