@@ -260,3 +260,62 @@ def test_saturation_length_one_is_the_paper():
     shorter = replace(PAPER, paper=replace(PAPER.paper, saturation_length_m=0.5))
     c = build_controller("paper", F450.mass_kg, F450.inertia_kg_m2, shorter, DT)
     assert c.name == "paper-ext" and c.description["position_saturation_length_m"] == 0.5
+
+
+# --- on the ground, and over MAVLink ---------------------------------------------------------
+
+def test_the_estimate_is_held_on_the_ground():
+    """A vehicle resting on the ground with less than its weight in thrust: the ground's
+    support would read as an upward push. With set_airborne(False) the estimate holds (and a
+    hand-over on the ground does not read the tilt); in the air it learns again."""
+    c = build_controller("paper", F450.mass_kg, F450.inertia_kg_m2, OBSERVER, DT)
+    c.set_airborne(False)
+    tilted = _tilt_about_x(0.05)  # a sloped pad
+    for k in range(500):
+        state = VehicleState(k * DT, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), tilted, (0.0, 0.0, 0.0))
+        c.step(state, ReferenceSample(k * DT, (0.0, 0.0, 0.5), 0.0, k == 0))  # below ground
+    assert c.disturbance.d_hat == (0.0, 0.0, 0.0)
+    assert c.guard_counts["disturbance_held_count"] == 500
+    c.set_airborne(True)
+    for k in range(500, 1000):
+        state = VehicleState(k * DT, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), tilted, (0.0, 0.0, 0.0))
+        c.step(state, ReferenceSample(k * DT, (0.0, 0.0, 0.5), 0.0, False))
+    assert la.norm(c.disturbance.d_hat) > 0.5  # the same reading, now taken as a push
+    c.reset()
+    assert c.guard_counts["disturbance_held_count"] == 0
+
+
+def test_over_mavlink_the_observer_holds_the_sitl_in_wind(tmp_path):
+    """companion run with the observer gains against sitl-vehicle in a steady wind (lockstep,
+    rates output, take-off from the ground): the estimate is held on the ground, learns c w / m
+    in the air, and the hover is held to a millimetre; the default gains sit ~8 cm off."""
+    from flight_harness import companion, finish, start_sitl, stop
+    from sitl_harness import free_udp_port
+
+    flights = {}
+    for gains in ("disturbance-observer", "default"):
+        port = free_udp_port()
+        sitl = start_sitl("--autopilot-version", "1.15.4", "--wind", "2,1,0", "--drag", "0.3",
+                          ports=[port])
+        proc = companion("--connect", f"udpin:127.0.0.1:{port}", "--arm", "--land-at-end",
+                         "--output", "rates", "--reference", "hover", "--duration", "10",
+                         "--gains", gains, tmp_path=tmp_path / gains)
+        flights[gains] = (sitl, proc)
+    results = {}
+    try:
+        for gains, (_sitl, proc) in flights.items():
+            results[gains] = finish(proc, timeout=120)
+    finally:
+        for sitl, proc in flights.values():
+            if proc.poll() is None:
+                proc.kill()
+            stop(sitl)
+    for gains, (code, summary, err) in results.items():
+        assert code == 0, (gains, err)
+        assert summary["end_reason"] == "reference ended"
+    observed = results["disturbance-observer"][1]
+    assert observed["controller"] == "paper-ext"
+    assert observed["disturbance_held_count"] > 0  # the take-off from the ground
+    assert observed["disturbance_estimate_m_s2"] == pytest.approx([0.4, 0.2, 0.0], abs=0.01)
+    assert observed["rms_position_error_m"] < 0.001
+    assert results["default"][1]["rms_position_error_m"] > 0.05

@@ -42,6 +42,10 @@ projection itself starts to give up the update) only updates that do not grow ``
 taken, so an estimate the thrust cannot act on does not keep growing and need not unwind
 afterwards.
 
+On the ground the estimate is held (``update(..., held=True)``, the controller's
+``set_airborne(False)``): a vehicle resting on the ground with less than its weight in thrust
+would read the ground's support as an upward push.
+
 Hand-over: a vehicle the companion takes over is (nearly) holding still, tilted into whatever
 pushes it: ``f R e3 = m (g e3 + d)`` gives the horizontal ``d = g (R e3)_h / (R e3)_z``.
 :meth:`DisturbanceObserver.start` sets ``d_hat`` so (the vertical part stays 0: the
@@ -92,6 +96,7 @@ class DisturbanceObserver:
         self._v_prev: Vec3 | None = None
         self._z_prev: Vec3 | None = None
         self.freeze_count = 0  # steps whose growing update anti-windup refused
+        self.held_count = 0  # steps held on the ground
         self.max_norm_m_s2 = 0.0
 
     def start(self, R_body_to_ned: Mat3) -> Vec3:  # noqa: N803
@@ -106,14 +111,19 @@ class DisturbanceObserver:
         return self.d_hat
 
     def update(self, dt_s: float, vel_ned_m_s: Vec3, R_body_to_ned: Mat3,  # noqa: N803
-               thrust_held_N: float, saturated: bool) -> Vec3:
+               thrust_held_N: float, saturated: bool, held: bool = False) -> Vec3:
         """Advance by ``dt_s`` (s) to the new measured velocity (m/s, NED) and attitude, the
         thrust (N) having been ``thrust_held_N`` over the step; ``saturated``: the loop was
-        saturated over the step (anti-windup). Returns d_hat (m/s^2, NED)."""
+        saturated over the step (anti-windup); ``held``: keep the estimate (the vehicle is on
+        the ground, where the ground's support would read as a push). Returns d_hat (m/s^2,
+        NED)."""
         r = R_body_to_ned
         z = (r[2], r[5], r[8])
         v0, z0 = self._v_prev, self._z_prev
         self._v_prev, self._z_prev = vel_ned_m_s, z
+        if held:
+            self.held_count += 1
+            return self.d_hat
         if v0 is None or not dt_s > 0.0:
             return self.d_hat
         f = max(thrust_held_N, 0.0)

@@ -199,6 +199,9 @@ class LeeController:
         """Steps where b3c was parallel to b1d and the previous b1c stood in."""
         return {"b1c_held_count": self.b1c_held_count}
 
+    def set_airborne(self, airborne: bool) -> None:
+        """Nothing here depends on it (the Controller protocol's hook)."""
+
     def reset(self) -> None:
         self.source.reset()
         self._b1c_prev: Vec3 = (1.0, 0.0, 0.0)

@@ -86,6 +86,7 @@ class PaperController:
                 mass_kg, gains.disturbance_bandwidth_per_s, gains.disturbance_bound_m_s2,
                 max_thrust_N)
         self.diagnostics: Diagnostics | None = None
+        self._airborne = True  # flight state, not filter state: reset keeps it
         self.reset()
 
     @property
@@ -120,7 +121,14 @@ class PaperController:
                   "heading_held_count": self.heading_held_count}
         if self.disturbance is not None:
             counts["disturbance_freeze_count"] = self.disturbance.freeze_count
+            counts["disturbance_held_count"] = self.disturbance.held_count
         return counts
+
+    def set_airborne(self, airborne: bool) -> None:
+        """Whether the vehicle flies (the flight tells it each step; the in-process simulator
+        has no ground): on the ground the disturbance estimate is held, and a hand-over does
+        not read the tilt as a push."""
+        self._airborne = airborne
 
     def reset(self) -> None:
         self._t_prev: float | None = None
@@ -181,10 +189,10 @@ class PaperController:
         obs = self.disturbance
         minus_d = None
         if obs is not None:
-            if first:
+            if first and self._airborne:
                 obs.start(state.R_body_to_ned)
             d = obs.update(dt, state.vel_ned_m_s, state.R_body_to_ned, self._thrust_held_N,
-                           self._saturated)
+                           self._saturated, held=not self._airborne)
             minus_d = (-d[0], -d[1], -d[2])
 
         # 1. reference derivative estimates (eqs. pos6-pos12)

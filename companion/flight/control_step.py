@@ -59,6 +59,7 @@ def control_step(flight) -> None:
     # the reference runs on plan time; the controller's clock is the vehicle's
     sample = ReferenceSample(sample.t_s + flight.t_control_start, sample.pos_ned_m,
                              sample.yaw_rad, sample.is_new)
+    flight.controller.set_airborne(flight.thrust_scale.in_flight(flight, state))
     try:
         cmd = flight.controller.step(state, sample)
     except ValueError as exc:

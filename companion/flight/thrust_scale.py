@@ -150,13 +150,8 @@ class ThrustScale:
         if est is None:
             return
         u, raw = self.last_u, self.last_u_raw
-        in_air = flight.ap.landed_state == mav.MAV_LANDED_STATE_IN_AIR
-        down = state.pos_ned_m[2]
-        if self._start_down_m is None:
-            self._start_down_m, self._started_airborne = down, in_air
-        high = self._started_airborne or self._start_down_m - down >= MIN_HEIGHT_M
         est.update(state.t_s, u, state.R_body_to_ned[8], state.vel_ned_m_s[2],
-                   airborne=in_air and high, saturated=not 0.0 <= raw <= 1.0)
+                   airborne=self.in_flight(flight, state), saturated=not 0.0 <= raw <= 1.0)
         if self.enabled:
             self.correction = est.hover_norm / self.file_hover
         if est.at_bound and not self._warned:
@@ -169,6 +164,16 @@ class ThrustScale:
                     "battery and the vehicle file")
             flight._say(text)
             log.warning("companion: %s", text)
+
+    def in_flight(self, flight, state) -> bool:
+        """The autopilot says IN_AIR, and a vehicle that started on the ground is
+        :data:`MIN_HEIGHT_M` above where control began: where the thrust model holds (the
+        hover estimate learns, the controller's disturbance estimate runs)."""
+        in_air = flight.ap.landed_state == mav.MAV_LANDED_STATE_IN_AIR
+        down = state.pos_ned_m[2]
+        if self._start_down_m is None:
+            self._start_down_m, self._started_airborne = down, in_air
+        return in_air and (self._started_airborne or self._start_down_m - down >= MIN_HEIGHT_M)
 
     @property
     def value(self) -> float:
