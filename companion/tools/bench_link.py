@@ -3,10 +3,11 @@
 For each control rate it starts ``sitl-vehicle`` (realtime clock, loop at that rate) in a
 child process, flies a hover with the paper's controller over UDP loopback, and measures:
 the sustained loop rate, overruns (attitude samples that arrived but were not answered
-before the next one arrived: the companion's ``skipped_samples``) and the vehicle's own missed
-ticks (fewer attitude samples than the wall time at the rate asks: the SITL's pacing, not the
-companion's), the latency from a state message's arrival to the command's send
-(median, p99), and the CPU time per cycle split into decode, control and encode.
+before the next one arrived: the companion's ``skipped_samples`` during control) and the
+cycles short of the wall time (answered cycles fewer than the wall time at the rate asks: the
+overruns plus any tick the vehicle never sent), the latency from a state message's arrival
+to the command's send (median, p99), and the CPU time per cycle split into decode, control
+and encode.
 """
 
 from __future__ import annotations
@@ -109,7 +110,7 @@ def _measure(rate_hz: float, seconds: float) -> dict:
     return {
         f"loop_rate_{key}": (len(cycles) - 1) / wall,
         f"overruns_{key}": skipped,
-        f"vehicle_missed_ticks_{key}": max(0, round(expected - (len(cycles) - 1))),
+        f"cycles_short_{key}": max(0, round(expected - (len(cycles) - 1))),
         f"latency_us_median_{key}": statistics.median(latency),
         f"latency_us_p99_{key}": latency[int(0.99 * len(latency))],
         f"decode_us_median_{key}": statistics.median(link.decode_s) * 1e6,  # per message
