@@ -1,9 +1,9 @@
-"""A plain-text progress bar with an ETA on stderr: redrawn in place on a terminal (at most
-5 times a second), one line every 10 % otherwise (a log file, a CI job)."""
+"""A plain-text progress bar with an ETA, written to the stream the caller gives (the CLI's
+stderr): redrawn in place on a terminal (at most 5 times a second), one line every 10 %
+otherwise (a log file, a CI job)."""
 
 from __future__ import annotations
 
-import sys
 import time
 
 BAR_WIDTH = 28
@@ -21,10 +21,10 @@ def _clock(seconds: float) -> str:
 class Progress:
     """Progress of ``total`` runs to fly now (the resumed ones are not counted)."""
 
-    def __init__(self, name: str, total: int, stream=None, tty: bool | None = None):
+    def __init__(self, name: str, total: int, stream, tty: bool | None = None):
         self.name = name
         self.total = total
-        self.stream = stream if stream is not None else sys.stderr
+        self.stream = stream
         self.tty = self.stream.isatty() if tty is None else tty
         self.start = time.monotonic()
         self.done = 0
@@ -50,12 +50,16 @@ class Progress:
         if self.tty:
             if now - self._drawn_at >= REDRAW_S or self.done == self.total:
                 self._drawn_at = now
-                print("\r" + self.line(), end="", file=self.stream, flush=True)
+                self._write("\r" + self.line())
         elif self.total and self.done / self.total >= self._next_step - 1e-12:
             while self.done / self.total >= self._next_step - 1e-12:
                 self._next_step += STEP_FRACTION
-            print(self.line(), file=self.stream, flush=True)
+            self._write(self.line() + "\n")
 
     def close(self) -> None:
         if self.tty and self.done:
-            print(file=self.stream, flush=True)
+            self._write("\n")
+
+    def _write(self, text: str) -> None:
+        self.stream.write(text)
+        self.stream.flush()

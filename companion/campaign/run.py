@@ -17,9 +17,9 @@ is now (the file, or a file it names, changed) is refused unless ``fresh`` start
 
 from __future__ import annotations
 
+import io
 import json
 import shutil
-import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -49,7 +49,7 @@ class CampaignOptions:
     parquet: bool | None = None  # None: Parquet when pyarrow imports, else CSV
     overrides: dict = field(default_factory=dict)  # --set KEY=VALUE
     dry_run: bool = False
-    stream: object = None  # progress and notes (default stderr)
+    stream: object = None  # where progress goes (a text stream; None: nowhere)
     tty: bool | None = None  # the progress bar's mode (default: whether stream is a TTY)
 
 
@@ -128,7 +128,7 @@ def run_campaign(path: str | Path, options: CampaignOptions | None = None) -> Ca
     """Fly the campaign in ``path`` (module docstring). Raises ConfigError or ValueError for
     a bad file or folder, before anything flies."""
     options = options or CampaignOptions()
-    stream = options.stream if options.stream is not None else sys.stderr
+    stream = options.stream if options.stream is not None else io.StringIO()
     from companion.config.files import resolve_config_path
 
     path = resolve_config_path("campaigns", str(path))  # a file, or a shipped campaign's name
@@ -155,8 +155,9 @@ def run_campaign(path: str | Path, options: CampaignOptions | None = None) -> Ca
     workers = options.workers or execute.default_workers()
     where = (f"on the Dask cluster at {options.scheduler}" if options.scheduler else
              f"on {min(workers, max(1, len(todo)))} local worker process(es)")
-    print(f"campaign {spec.name}: {len(plan)} flights, {result.resumed} already in {out}, "
-          f"{len(todo)} to fly {where}", file=stream, flush=True)
+    stream.write(f"campaign {spec.name}: {len(plan)} flights, {result.resumed} already in "
+                 f"{out}, {len(todo)} to fly {where}\n")
+    stream.flush()
     progress = Progress(spec.name, len(todo), stream=stream, tty=options.tty)
     last_table = [time.monotonic()]
 

@@ -389,7 +389,7 @@ def cmd_campaign(args) -> int:
     options = CampaignOptions(out=args.out, workers=args.workers, scheduler=args.scheduler,
                               fresh=args.fresh, plots=not args.no_plots, worst=args.worst,
                               report=args.report, parquet=False if args.csv else None,
-                              overrides=overrides, dry_run=args.dry_run)
+                              overrides=overrides, dry_run=args.dry_run, stream=sys.stderr)
     result = run_campaign(args.file, options)
     if args.dry_run:
         print(result.notes[0])
