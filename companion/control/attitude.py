@@ -192,20 +192,9 @@ def moment_law(r: Mat3, omega: Vec3, r_d: Mat3, omega_d: Vec3, omega_d_dot: Vec3
     ``M = -k_R e_R - k_Omega e_Omega + Omega x J Omega - J (hat(Omega) R^T R_d Omega_d
     - R^T R_d Omega_d')`` with e_R, e_Omega of eqs. (A2), (A3).
     """
-    # written out (linalg3's mat_t_mul, mat_vec and cross, the same operations): this runs
-    # at every control step
-    a0, a1, a2, a3, a4, a5, a6, a7, a8 = r
-    b0, b1, b2, b3, b4, b5, b6, b7, b8 = r_d
-    # P = R^T R_d, shared by e_R (whose Q = R_d^T R is P^T) and e_Omega
-    p0 = a0 * b0 + a3 * b3 + a6 * b6
-    p1 = a0 * b1 + a3 * b4 + a6 * b7
-    p2 = a0 * b2 + a3 * b5 + a6 * b8
-    p3 = a1 * b0 + a4 * b3 + a7 * b6
-    p4 = a1 * b1 + a4 * b4 + a7 * b7
-    p5 = a1 * b2 + a4 * b5 + a7 * b8
-    p6 = a2 * b0 + a5 * b3 + a8 * b6
-    p7 = a2 * b1 + a5 * b4 + a8 * b7
-    p8 = a2 * b2 + a5 * b5 + a8 * b8
+    # written out (linalg3's mat_vec and cross, the same operations): this runs at every
+    # control step. P = R^T R_d, shared by e_R (whose Q = R_d^T R is P^T) and e_Omega
+    p0, p1, p2, p3, p4, p5, p6, p7, p8 = mat_t_mul(r, r_d)
     k = 0.5 / math.sqrt(max(1.0 + p0 + p4 + p8, 1e-12))
     e_r = (k * (p5 - p7), k * (p6 - p2), k * (p1 - p3))  # eq. (A2)
     o0, o1, o2 = omega

@@ -131,18 +131,7 @@ def attitude_error_and_E_times(r2: Mat3, r1: Mat3, w: Vec3) -> tuple[Vec3, Vec3]
     """``(e_R(R2, R1), E(R2, R1) w)``: :func:`attitude_error_and_E` followed by
     ``linalg3.mat_vec(E, w)``, the same operations in the same order (the same floats),
     without building E (the attitude filter needs only its product with Omega_d)."""
-    a0, a1, a2, a3, a4, a5, a6, a7, a8 = r1
-    b0, b1, b2, b3, b4, b5, b6, b7, b8 = r2
-    # Q = R1^T R2 (linalg3.mat_t_mul)
-    q0 = a0 * b0 + a3 * b3 + a6 * b6
-    q1 = a0 * b1 + a3 * b4 + a6 * b7
-    q2 = a0 * b2 + a3 * b5 + a6 * b8
-    q3 = a1 * b0 + a4 * b3 + a7 * b6
-    q4 = a1 * b1 + a4 * b4 + a7 * b7
-    q5 = a1 * b2 + a4 * b5 + a7 * b8
-    q6 = a2 * b0 + a5 * b3 + a8 * b6
-    q7 = a2 * b1 + a5 * b4 + a8 * b7
-    q8 = a2 * b2 + a5 * b5 + a8 * b8
+    q0, q1, q2, q3, q4, q5, q6, q7, q8 = mat_t_mul(r1, r2)  # Q = R1^T R2
     tr = q0 + q4 + q8
     k = 0.5 / math.sqrt(max(1.0 + tr, _TRACE_FLOOR))
     ex, ey, ez = k * (q7 - q5), k * (q2 - q6), k * (q3 - q1)
