@@ -56,6 +56,10 @@ class Controller(Protocol):
     def guard_counts(self) -> dict[str, int]:
         """How often each discrete safeguard acted, for summaries."""
 
+    @property
+    def estimates(self) -> dict:
+        """What it estimated online at the last step (e.g. a disturbance), for summaries."""
+
     def set_airborne(self, airborne: bool) -> None:
         """Whether the vehicle is in the air (estimates that the ground would bias are held
         while it is not); the in-process simulator never calls it (no ground: airborne)."""

@@ -199,6 +199,11 @@ class LeeController:
         """Steps where b3c was parallel to b1d and the previous b1c stood in."""
         return {"b1c_held_count": self.b1c_held_count}
 
+    @property
+    def estimates(self) -> dict:
+        """Nothing estimated online beyond the reference's derivatives."""
+        return {}
+
     def set_airborne(self, airborne: bool) -> None:
         """Nothing here depends on it (the Controller protocol's hook)."""
 

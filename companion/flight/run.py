@@ -113,7 +113,7 @@ def run_flight(url: str, baud: int, vehicle, gains, trajectory, options: FlightO
         "end_reason": reason, "exit_status": flight.end.exit_status,
         "final_mode": flight.final_mode, "taken_over_to": flight.taken_over_mode,
         **controller.description, **figures, **controller.guard_counts,
-        **getattr(controller, "estimates", {}),
+        **controller.estimates,
         "wall_time_s": time.perf_counter() - wall0,
         "diverged": flight.end is End.WATCHDOG or figures["left_error_bound"],
         "skipped_samples": flight.skipped_samples,

@@ -156,7 +156,7 @@ def run_simulation(vehicle: VehicleModel, gains: GainSet, trajectory: Trajectory
     if reason:
         summary["failure"] = reason
     summary.update(controller.guard_counts)
-    summary.update(getattr(controller, "estimates", {}))  # the paper controller's extension
+    summary.update(controller.estimates)
     summary.update(realism.summary(), motor_lag=motor_lag, seed=config.seed)
     times, pos_err, att_err, thrust = metrics.arrays()
     return SimResult(summary, times, pos_err, att_err, thrust)
