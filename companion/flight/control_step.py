@@ -59,7 +59,8 @@ def control_step(flight) -> None:
     # the reference runs on plan time; the controller's clock is the vehicle's
     sample = ReferenceSample(sample.t_s + flight.t_control_start, sample.pos_ned_m,
                              sample.yaw_rad, sample.is_new)
-    flight.controller.set_airborne(flight.thrust_scale.in_flight(flight, state))
+    airborne = flight.thrust_scale.in_flight(flight, state)  # the thrust model holds
+    flight.controller.set_airborne(airborne)
     try:
         cmd = flight.controller.step(state, sample)
     except ValueError as exc:
@@ -70,7 +71,7 @@ def control_step(flight) -> None:
         flight._stop(End.WATCHDOG, f"watchdog: {why}")
         return
     flight.setpoints.command(flight.output, state.t_s, cmd)
-    flight.thrust_scale.step(flight, state)
+    flight.thrust_scale.step(flight, state, airborne)
     flight._last_sample = sample
     flight.steps += 1
     flight.monitor.check_load(flight, state.t_s)

@@ -144,14 +144,15 @@ class ThrustScale:
         self.last_u = min(max(raw, 0.0), 1.0)
         return self.last_u
 
-    def step(self, flight, state) -> None:
-        """After the control step's setpoint went out: learn from it and the state."""
+    def step(self, flight, state, airborne: bool) -> None:
+        """After the control step's setpoint went out: learn from it and the state;
+        ``airborne``: :meth:`in_flight` of this step."""
         est = self.estimator
         if est is None:
             return
         u, raw = self.last_u, self.last_u_raw
         est.update(state.t_s, u, state.R_body_to_ned[8], state.vel_ned_m_s[2],
-                   airborne=self.in_flight(flight, state), saturated=not 0.0 <= raw <= 1.0)
+                   airborne=airborne, saturated=not 0.0 <= raw <= 1.0)
         if self.enabled:
             self.correction = est.hover_norm / self.file_hover
         if est.at_bound and not self._warned:
