@@ -5,7 +5,9 @@ advance; the reference sample; the controller step; the true reference; the metr
 wrapping those methods with a clock, which adds about 0.1 us a call: the parts' sum is a
 little above the unwrapped flight's wall time, printed first. ``--profile N`` runs cProfile
 instead and prints its top N entries by own time (cProfile slows small calls several-fold;
-read its shares, not its times).
+read its shares, not its times). The first line says which build ran: the installed package's
+(``pip install .`` compiles the hot modules, ``pip install -e .`` runs them interpreted;
+``companion --version`` tells).
 
     python scripts/profile_sim.py [--controller paper] [--reference figure8] [--duration 30]
                                   [--repeat 3] [--profile 30]
@@ -95,6 +97,9 @@ def main(argv: list[str] | None = None) -> int:
     walls = [_flight(args.controller, args.reference, args.duration)["wall_time_s"]
              for _ in range(args.repeat)]
     wall = statistics.median(walls)
+    from companion.tools.build_info import build_description
+
+    print(build_description())
     print(f"{args.controller} on {args.reference}, {args.duration:g} s: wall {wall:.3f} s "
           f"(median of {args.repeat}), {args.duration / wall:.1f}x real time")
     splits = []

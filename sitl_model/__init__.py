@@ -8,3 +8,5 @@ signing, autopilot mode encodings); never ``companion.flight``, ``tools``, ``cli
 ``reference`` (tests/test_layering.py). Promises: it speaks MAVLink as the autopilots do, from
 the autopilots' own source where the docs and the code differ.
 """
+
+import companion as _companion  # noqa: E402, F401  (first: COMPANION_INTERPRETED applies here too)

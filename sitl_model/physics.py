@@ -351,118 +351,131 @@ class MultirotorPhysics:
         return n
 
     def _integrate(self, n: int, h: float) -> None:
-        """``n`` steps of ``h`` s (the scheme of the module docstring), in plain floats."""
+        """``n`` steps of ``h`` s (the scheme of the module docstring)."""
         if n <= 0:
             return
-        cos, sin = math.cos, math.sin
-        g = GRAVITY_M_S2
-        hh = 0.5 * h
         lag = self._decay_per_step if h == self.dt_s else self._decay_factor(h)
-        inv_m, k = self._inv_mass, self._drag_k
-        den = 1.0 / (1.0 + hh * k)
-        q0, q1, q2 = self._thrust_dir_p
-        i0, i1, i2 = self._inv_moments
-        c0, c1, c2 = hh * i0, hh * i1, h * i2  # rotation angle per unit Pi_i of each sub-step
-        fc, mc0, mc1, mc2 = self._w_cmd
-        fd, md0, md1, md2 = self._w_lin  # wrench = cmd + lin d + quad d^2
-        fq, mq0, mq1, mq2 = self._w_quad
-        ea0, ea1, ea2 = self._ext_acc
-        em0, em1, em2 = self._ext_moment_p
-        mc0 += em0
-        mc1 += em1
-        mc2 += em2
-        ea2 += g
-        wind_fn = self._wind_fn
-        w0, w1, w2 = self._wind
-        x0, x1, x2 = self._x
-        v0, v1, v2 = self._v
-        r0, r1, r2, r3, r4, r5, r6, r7, r8 = self._rp
-        p0, p1, p2 = self._pi
-        decay = self._decay
-        t = t_start = self._t
-        # wrench and acceleration at the start of the first step
+        (self._x, self._v, self._rp, self._pi, self._wind, self._decay) = strang_steps(
+            n, h, lag, self._inv_mass, self._drag_k, self._thrust_dir_p, self._inv_moments,
+            self._w_cmd, self._w_lin, self._w_quad, self._ext_acc, self._ext_moment_p,
+            self._wind_fn, self._wind, self._x, self._v, self._rp, self._pi, self._decay,
+            self._t)
+        self._t += n * h
+
+
+def strang_steps(n, h, lag, inv_m, k, thrust_dir_p, inv_moments, w_cmd, w_lin, w_quad,
+                 ext_acc, ext_moment_p, wind_fn, wind, x, v, rp, pi, decay, t):
+    """``n`` steps of ``h`` s of the module docstring's scheme, in plain floats.
+
+    ``lag`` is ``exp(-h / tau)`` (0 without motor lag), ``inv_m`` 1/m (1/kg), ``k`` the drag
+    per unit mass (1/s), ``thrust_dir_p`` the body z axis and ``inv_moments`` the inverse
+    principal moments of inertia, in the principal frame; ``w_cmd``, ``w_lin``, ``w_quad`` the
+    wrench ``(f, M_p)`` = cmd + lin d + quad d^2 with ``d = decay`` now; ``ext_acc`` (m/s^2,
+    NED) and ``ext_moment_p`` (N m) the external wrench; ``wind_fn`` a function of time (s) or
+    None for the constant ``wind`` (m/s, NED); the state ``x``, ``v`` (NED), ``rp`` (R in the
+    principal frame), ``pi`` (body angular momentum, principal frame) at time ``t``.
+    Returns ``(x, v, rp, pi, wind, decay)`` after the steps.
+
+    A module function of floats only, so that a compiled build can type every local
+    (``physics.pxd``); interpreted, it is the same code.
+    """
+    cos, sin = math.cos, math.sin
+    hh = 0.5 * h
+    den = 1.0 / (1.0 + hh * k)
+    q0, q1, q2 = thrust_dir_p
+    i0, i1, i2 = inv_moments
+    c0, c1, c2 = hh * i0, hh * i1, h * i2  # rotation angle per unit Pi_i of each sub-step
+    fc, mc0, mc1, mc2 = w_cmd
+    fd, md0, md1, md2 = w_lin  # wrench = cmd + lin d + quad d^2
+    fq, mq0, mq1, mq2 = w_quad
+    ea0, ea1, ea2 = ext_acc
+    em0, em1, em2 = ext_moment_p
+    mc0 += em0
+    mc1 += em1
+    mc2 += em2
+    ea2 += GRAVITY_M_S2
+    w0, w1, w2 = wind
+    x0, x1, x2 = x
+    v0, v1, v2 = v
+    r0, r1, r2, r3, r4, r5, r6, r7, r8 = rp
+    p0, p1, p2 = pi
+    # wrench and acceleration at the start of the first step
+    f = fc + decay * (fd + fq * decay)
+    m0 = mc0 + decay * (md0 + mq0 * decay)
+    m1 = mc1 + decay * (md1 + mq1 * decay)
+    m2 = mc2 + decay * (md2 + mq2 * decay)
+    s = f * inv_m
+    a0 = ea0 - s * (r0 * q0 + r1 * q1 + r2 * q2) - k * (v0 - w0)
+    a1 = ea1 - s * (r3 * q0 + r4 * q1 + r5 * q2) - k * (v1 - w1)
+    a2 = ea2 - s * (r6 * q0 + r7 * q1 + r8 * q2) - k * (v2 - w2)
+    for _ in range(n):
+        # translation: half kick, drift
+        v0 += hh * a0
+        v1 += hh * a1
+        v2 += hh * a2
+        x0 += h * v0
+        x1 += h * v1
+        x2 += h * v2
+        # rotation: half torque kick
+        p0 += hh * m0
+        p1 += hh * m1
+        p2 += hh * m2
+        # free body: R <- R exp(th e1^), Pi <- exp(-th e1^) Pi, axis 1, h/2
+        th = c0 * p0
+        c, sn = cos(th), sin(th)
+        r1, r2 = c * r1 + sn * r2, c * r2 - sn * r1
+        r4, r5 = c * r4 + sn * r5, c * r5 - sn * r4
+        r7, r8 = c * r7 + sn * r8, c * r8 - sn * r7
+        p1, p2 = c * p1 + sn * p2, c * p2 - sn * p1
+        # axis 2, h/2
+        th = c1 * p1
+        c, sn = cos(th), sin(th)
+        r0, r2 = c * r0 - sn * r2, c * r2 + sn * r0
+        r3, r5 = c * r3 - sn * r5, c * r5 + sn * r3
+        r6, r8 = c * r6 - sn * r8, c * r8 + sn * r6
+        p0, p2 = c * p0 - sn * p2, c * p2 + sn * p0
+        # axis 3, h
+        th = c2 * p2
+        c, sn = cos(th), sin(th)
+        r0, r1 = c * r0 + sn * r1, c * r1 - sn * r0
+        r3, r4 = c * r3 + sn * r4, c * r4 - sn * r3
+        r6, r7 = c * r6 + sn * r7, c * r7 - sn * r6
+        p0, p1 = c * p0 + sn * p1, c * p1 - sn * p0
+        # axis 2, h/2
+        th = c1 * p1
+        c, sn = cos(th), sin(th)
+        r0, r2 = c * r0 - sn * r2, c * r2 + sn * r0
+        r3, r5 = c * r3 - sn * r5, c * r5 + sn * r3
+        r6, r8 = c * r6 - sn * r8, c * r8 + sn * r6
+        p0, p2 = c * p0 - sn * p2, c * p2 + sn * p0
+        # axis 1, h/2
+        th = c0 * p0
+        c, sn = cos(th), sin(th)
+        r1, r2 = c * r1 + sn * r2, c * r2 - sn * r1
+        r4, r5 = c * r4 + sn * r5, c * r5 - sn * r4
+        r7, r8 = c * r7 + sn * r8, c * r8 - sn * r7
+        p1, p2 = c * p1 + sn * p2, c * p2 - sn * p1
+        # motors (exact first-order speed lag), inputs at the end of the step
+        decay *= lag
+        t += h
+        if wind_fn is not None:
+            w0, w1, w2 = wind_fn(t)
         f = fc + decay * (fd + fq * decay)
         m0 = mc0 + decay * (md0 + mq0 * decay)
         m1 = mc1 + decay * (md1 + mq1 * decay)
         m2 = mc2 + decay * (md2 + mq2 * decay)
+        # rotation: closing half torque kick
+        p0 += hh * m0
+        p1 += hh * m1
+        p2 += hh * m2
+        # translation: closing half kick, implicit in the linear drag
         s = f * inv_m
-        a0 = ea0 - s * (r0 * q0 + r1 * q1 + r2 * q2) - k * (v0 - w0)
-        a1 = ea1 - s * (r3 * q0 + r4 * q1 + r5 * q2) - k * (v1 - w1)
-        a2 = ea2 - s * (r6 * q0 + r7 * q1 + r8 * q2) - k * (v2 - w2)
-        for _ in range(n):
-            # translation: half kick, drift
-            v0 += hh * a0
-            v1 += hh * a1
-            v2 += hh * a2
-            x0 += h * v0
-            x1 += h * v1
-            x2 += h * v2
-            # rotation: half torque kick
-            p0 += hh * m0
-            p1 += hh * m1
-            p2 += hh * m2
-            # free body: R <- R exp(th e1^), Pi <- exp(-th e1^) Pi, axis 1, h/2
-            th = c0 * p0
-            c, sn = cos(th), sin(th)
-            r1, r2 = c * r1 + sn * r2, c * r2 - sn * r1
-            r4, r5 = c * r4 + sn * r5, c * r5 - sn * r4
-            r7, r8 = c * r7 + sn * r8, c * r8 - sn * r7
-            p1, p2 = c * p1 + sn * p2, c * p2 - sn * p1
-            # axis 2, h/2
-            th = c1 * p1
-            c, sn = cos(th), sin(th)
-            r0, r2 = c * r0 - sn * r2, c * r2 + sn * r0
-            r3, r5 = c * r3 - sn * r5, c * r5 + sn * r3
-            r6, r8 = c * r6 - sn * r8, c * r8 + sn * r6
-            p0, p2 = c * p0 - sn * p2, c * p2 + sn * p0
-            # axis 3, h
-            th = c2 * p2
-            c, sn = cos(th), sin(th)
-            r0, r1 = c * r0 + sn * r1, c * r1 - sn * r0
-            r3, r4 = c * r3 + sn * r4, c * r4 - sn * r3
-            r6, r7 = c * r6 + sn * r7, c * r7 - sn * r6
-            p0, p1 = c * p0 + sn * p1, c * p1 - sn * p0
-            # axis 2, h/2
-            th = c1 * p1
-            c, sn = cos(th), sin(th)
-            r0, r2 = c * r0 - sn * r2, c * r2 + sn * r0
-            r3, r5 = c * r3 - sn * r5, c * r5 + sn * r3
-            r6, r8 = c * r6 - sn * r8, c * r8 + sn * r6
-            p0, p2 = c * p0 - sn * p2, c * p2 + sn * p0
-            # axis 1, h/2
-            th = c0 * p0
-            c, sn = cos(th), sin(th)
-            r1, r2 = c * r1 + sn * r2, c * r2 - sn * r1
-            r4, r5 = c * r4 + sn * r5, c * r5 - sn * r4
-            r7, r8 = c * r7 + sn * r8, c * r8 - sn * r7
-            p1, p2 = c * p1 + sn * p2, c * p2 - sn * p1
-            # motors (exact first-order speed lag), inputs at the end of the step
-            decay *= lag
-            t += h
-            if wind_fn is not None:
-                w0, w1, w2 = wind_fn(t)
-            f = fc + decay * (fd + fq * decay)
-            m0 = mc0 + decay * (md0 + mq0 * decay)
-            m1 = mc1 + decay * (md1 + mq1 * decay)
-            m2 = mc2 + decay * (md2 + mq2 * decay)
-            # rotation: closing half torque kick
-            p0 += hh * m0
-            p1 += hh * m1
-            p2 += hh * m2
-            # translation: closing half kick, implicit in the linear drag
-            s = f * inv_m
-            b0 = ea0 - s * (r0 * q0 + r1 * q1 + r2 * q2) + k * w0
-            b1 = ea1 - s * (r3 * q0 + r4 * q1 + r5 * q2) + k * w1
-            b2 = ea2 - s * (r6 * q0 + r7 * q1 + r8 * q2) + k * w2
-            v0 = (v0 + hh * b0) * den
-            v1 = (v1 + hh * b1) * den
-            v2 = (v2 + hh * b2) * den
-            a0, a1, a2 = b0 - k * v0, b1 - k * v1, b2 - k * v2
-        self._x = (x0, x1, x2)
-        self._v = (v0, v1, v2)
-        self._rp = (r0, r1, r2, r3, r4, r5, r6, r7, r8)
-        self._pi = (p0, p1, p2)
-        self._wind = (w0, w1, w2)
-        self._decay = decay
-        self._t = t_start + n * h
-
+        b0 = ea0 - s * (r0 * q0 + r1 * q1 + r2 * q2) + k * w0
+        b1 = ea1 - s * (r3 * q0 + r4 * q1 + r5 * q2) + k * w1
+        b2 = ea2 - s * (r6 * q0 + r7 * q1 + r8 * q2) + k * w2
+        v0 = (v0 + hh * b0) * den
+        v1 = (v1 + hh * b1) * den
+        v2 = (v2 + hh * b2) * den
+        a0, a1, a2 = b0 - k * v0, b1 - k * v1, b2 - k * v2
+    return ((x0, x1, x2), (v0, v1, v2), (r0, r1, r2, r3, r4, r5, r6, r7, r8), (p0, p1, p2),
+            (w0, w1, w2), decay)

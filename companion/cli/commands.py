@@ -374,6 +374,12 @@ def cmd_plot(args) -> int:
     return 0
 
 
+def cmd_bench_sim(args) -> int:
+    from companion.tools.bench_sim import bench_sim
+
+    return print_figures(bench_sim(args.duration, args.rounds), args.json)
+
+
 def cmd_bench_link(args) -> int:
     from companion.tools.bench_link import bench_link
 

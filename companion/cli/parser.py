@@ -9,6 +9,7 @@ from companion.cli.commands import (
     cmd_bench_campaign,
     cmd_bench_control,
     cmd_bench_link,
+    cmd_bench_sim,
     cmd_campaign,
     cmd_demo,
     cmd_gains_check,
@@ -31,6 +32,19 @@ from companion.config.arguments import StrictParser
 from companion.records.files import DEFAULT_LOG_MAX_MB
 
 
+class _VersionAction(argparse.Action):
+    """``--version``: the version and the build (compiled or interpreted modules)."""
+
+    def __init__(self, option_strings, dest, **kwargs):
+        super().__init__(option_strings, dest, nargs=0, default=argparse.SUPPRESS, **kwargs)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        from companion.tools.build_info import build_description
+
+        print(build_description())
+        parser.exit()
+
+
 def build_parser() -> argparse.ArgumentParser:
     from companion.config.arguments import add_realism_arguments
     from companion.control.controller import ControllerKind
@@ -46,6 +60,8 @@ def build_parser() -> argparse.ArgumentParser:
                     "MAVLink 2 signing keys.",
         epilog="Every command has --help. Exit status: 0 done, 1 a sim that diverged, 2 bad "
                "input (one line on stderr), 3 a flight or provisioning refused.")
+    parser.add_argument("--version", action=_VersionAction,
+                        help="print the version and which modules run compiled, then exit")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     sim = sub.add_parser(
@@ -308,6 +324,18 @@ def build_parser() -> argparse.ArgumentParser:
     link_bench.add_argument("--rates", type=rate_list, default=(250.0, 500.0), metavar="HZ,HZ",
                             help="control rates to measure, comma-separated (default 250,500)")
     link_bench.set_defaults(handler=cmd_bench_link)
+    sim_bench = bench_sub.add_parser(
+        "sim", help="companion sim's real-time factor, compiled against interpreted",
+        description="Fly companion sim's figure-8 (the paper's controller, F450, 250 Hz) in "
+                    "child processes, the installed compiled build and the same modules "
+                    "interpreted (COMPANION_INTERPRETED=1) taking turns, and print the median "
+                    "and best real-time factor of each and the ratio of the medians.")
+    sim_bench.add_argument("--json", action="store_true", help="print the figures as JSON")
+    sim_bench.add_argument("--duration", type=positive_number(), default=30.0, metavar="S",
+                           help="simulated seconds per flight (default 30)")
+    sim_bench.add_argument("--rounds", type=positive_number(int), default=5, metavar="N",
+                           help="flights per build (default 5)")
+    sim_bench.set_defaults(handler=cmd_bench_sim)
     campaign_bench = bench_sub.add_parser(
         "campaign", help="campaign throughput (runs/s) on 1 and on 2 worker processes",
         description="Fly one fixed small campaign (figure8, paper and lee-kf, dispersed mass "

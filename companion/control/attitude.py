@@ -149,15 +149,7 @@ class AttitudeReferenceFilter:
 
     def acceleration(self, r_d: Mat3, omega_d: Vec3, r_c: Mat3) -> tuple[Vec3, Vec3]:
         """Omega_d' by eq. (att4), corrected; also returns e_R(R_d, R_c)."""
-        e_r, ew = so3.attitude_error_and_E_times(r_d, r_c, omega_d)  # e_Rdc and E Omega_d
-        ig3, ig4 = self._inv_g3, self._inv_g4
-        wx, wy, wz = omega_d
-        ex, ey, ez = e_r
-        return (
-            -ig4 * (wx + ig3 * ex) - ex - ig3 * ew[0],
-            -ig4 * (wy + ig3 * ey) - ey - ig3 * ew[1],
-            -ig4 * (wz + ig3 * ez) - ez - ig3 * ew[2],
-        ), e_r
+        return filter_acceleration(r_d, omega_d, r_c, self._inv_g3, self._inv_g4)
 
     def advance(self, dt_s: float, r_c_from: Mat3, r_c_to: Mat3) -> None:
         """Integrate over ``dt_s`` while R_c moves from ``r_c_from`` to ``r_c_to``.
@@ -169,20 +161,42 @@ class AttitudeReferenceFilter:
         figure-8 at 250 Hz, 13 cm at the end of the step against 5 cm at its start).
         """
         n = self.substeps_for(dt_s)
-        h = dt_s / n
         # R_c(s) = R_c0 exp(s w_c), s in [0, 1]; only sub-steps after the first need it
         w_c = so3.log(mat_t_mul(r_c_from, r_c_to)) if n > 1 else None
-        r_d, (wx, wy, wz) = self.R_d, self.omega_d
-        r_c = r_c_from
-        acceleration, mul_exp = self.acceleration, so3.mul_exp
-        for i in range(n):
-            if i:
-                s = i / n  # the Euler step takes its derivative at the sub-step start
-                r_c = mul_exp(r_c_from, (s * w_c[0], s * w_c[1], s * w_c[2]))
-            (ax, ay, az), _ = acceleration(r_d, (wx, wy, wz), r_c)
-            wx, wy, wz = wx + h * ax, wy + h * ay, wz + h * az
-            r_d = mul_exp(r_d, (h * wx, h * wy, h * wz))  # eq. (att3) on the group
-        self.R_d, self.omega_d = r_d, (wx, wy, wz)
+        self.R_d, self.omega_d = filter_steps(n, dt_s / n, self.R_d, self.omega_d, r_c_from,
+                                              w_c, self._inv_g3, self._inv_g4)
+
+
+def filter_acceleration(r_d: Mat3, omega_d: Vec3, r_c: Mat3, inv_g3: float,
+                        inv_g4: float) -> tuple[Vec3, Vec3]:
+    """Omega_d' by eq. (att4), corrected, with ``inv_g3 = 1/gamma3`` and ``inv_g4 = 1/gamma4``
+    (1/s); also returns e_R(R_d, R_c). (A module function of floats, so that a compiled build
+    can type its locals: ``attitude.pxd``.)"""
+    e_r, ew = so3.attitude_error_and_E_times(r_d, r_c, omega_d)  # e_Rdc and E Omega_d
+    wx, wy, wz = omega_d
+    ex, ey, ez = e_r
+    return (
+        -inv_g4 * (wx + inv_g3 * ex) - ex - inv_g3 * ew[0],
+        -inv_g4 * (wy + inv_g3 * ey) - ey - inv_g3 * ew[1],
+        -inv_g4 * (wz + inv_g3 * ez) - ez - inv_g3 * ew[2],
+    ), e_r
+
+
+def filter_steps(n: int, h: float, r_d: Mat3, omega_d: Vec3, r_c_from: Mat3,
+                 w_c: Vec3 | None, inv_g3: float, inv_g4: float) -> tuple[Mat3, Vec3]:
+    """``n`` semi-implicit Euler sub-steps of ``h`` s of the filter (eqs. att3, att4) from
+    ``(R_d, Omega_d)``, with R_c at sub-step i at ``R_c0 exp((i / n) w_c)`` (``w_c`` None for
+    one sub-step); returns the new ``(R_d, Omega_d)``."""
+    wx, wy, wz = omega_d
+    r_c = r_c_from
+    for i in range(n):
+        if i:
+            s = i / n  # the Euler step takes its derivative at the sub-step start
+            r_c = so3.mul_exp(r_c_from, (s * w_c[0], s * w_c[1], s * w_c[2]))
+        (ax, ay, az), _ = filter_acceleration(r_d, (wx, wy, wz), r_c, inv_g3, inv_g4)
+        wx, wy, wz = wx + h * ax, wy + h * ay, wz + h * az
+        r_d = so3.mul_exp(r_d, (h * wx, h * wy, h * wz))  # eq. (att3) on the group
+    return r_d, (wx, wy, wz)
 
 
 def moment_law(r: Mat3, omega: Vec3, r_d: Mat3, omega_d: Vec3, omega_d_dot: Vec3,
