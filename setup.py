@@ -16,7 +16,10 @@ Nothing is compiled when:
 - there is no C compiler, or any module fails to build (then none is installed compiled: the
   install goes on, interpreted).
 
-``companion version`` says which modules run compiled.
+At run time ``COMPANION_INTERPRETED=1`` runs an installed compiled build interpreted
+(``companion/__init__.py``); ``companion --version`` says which modules run compiled and
+``companion bench sim`` measures both builds. The math module's functions are still called
+through Python from compiled code, so they raise as they do interpreted.
 """
 
 from __future__ import annotations
