@@ -24,7 +24,9 @@ through Python from compiled code, so they raise as they do interpreted.
 
 from __future__ import annotations
 
+import importlib.machinery
 import os
+import sys
 
 from setuptools import setup
 from setuptools.command.build_ext import build_ext
@@ -90,18 +92,32 @@ class OptionalBuildExt(build_ext):
         try:
             super().run()
         except Exception as exc:  # no compiler, no Python headers: run interpreted
-            for path in self.get_outputs():
-                if os.path.exists(path):
-                    os.remove(path)
             self.extensions = []
             print(f"companion: compiled modules not built ({exc}); the modules run interpreted")
+        self._remove_stale_extensions()
+
+    def _remove_stale_extensions(self) -> None:
+        """Delete every extension module in the build folder that this build did not make
+        (one of an earlier build with another module list, or of a failed one): the wheel
+        takes the whole folder, and a stale extension would shadow its newer source."""
+        keep = {os.path.abspath(path) for path in self.get_outputs()}
+        suffixes = tuple(importlib.machinery.EXTENSION_SUFFIXES)
+        for package in ("companion", "sitl_model"):
+            for folder, _, names in os.walk(os.path.join(self.build_lib, package)):
+                for name in names:
+                    path = os.path.abspath(os.path.join(folder, name))
+                    if name.endswith(suffixes) and path not in keep:
+                        os.remove(path)
 
 
 def _extensions() -> list:
     from setuptools import Extension
 
+    # no debugging symbols in the installed modules on Linux (30 MB against 5 MB on disk)
+    link_args = ["-s"] if sys.platform.startswith("linux") else []
     return [Extension(path[:-3].replace("/", "."), [path],
-                      extra_compile_args=["-O2", "-ffp-contract=off"])
+                      extra_compile_args=["-O2", "-ffp-contract=off"],
+                      extra_link_args=link_args)
             for path in COMPILED_MODULES]
 
 
