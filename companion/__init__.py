@@ -13,7 +13,8 @@ __version__ = "0.1.0"
 INTERPRETED_ENV = "COMPANION_INTERPRETED"
 
 
-def _interpreted_asked() -> bool:
+def interpreted_asked() -> bool:
+    """Whether this process was asked to run every module interpreted."""
     return _os.environ.get(INTERPRETED_ENV, "") not in ("", "0")
 
 
@@ -39,7 +40,7 @@ class _SourceOnlyFinder:
 def _install_source_only_finder() -> None:
     import sys
 
-    if _interpreted_asked() and _SourceOnlyFinder not in sys.meta_path:
+    if interpreted_asked() and _SourceOnlyFinder not in sys.meta_path:
         sys.meta_path.insert(0, _SourceOnlyFinder)
 
 

@@ -20,61 +20,74 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 
-_FLIGHT = """
-import json, sys
-from companion.tools.build_info import compiled_modules
-from companion.config.gains import load_gains
-from companion.control.controller import ControllerKind
-from companion.reference import load_trajectory
-from companion.tools.sim import SimConfig, run_simulation
-from companion.vehicle import load_vehicle
-controller, reference, gains, extra = sys.argv[1], sys.argv[2], sys.argv[3], json.loads(sys.argv[4])
-summary = run_simulation(load_vehicle("f450"), load_gains(gains), load_trajectory(reference),
-                         SimConfig(controller=ControllerKind(controller), duration_s=6.0,
-                                   **extra)).metrics
-summary.pop("wall_time_s")
-print(json.dumps({"compiled": compiled_modules(), "summary": summary}, sort_keys=True))
-"""
-
+# companion sim's own command lines (--json, 6 s each)
 FLIGHTS = [
-    ("paper", "figure8", "default", {}),
-    ("paper", "hover", "disturbance-observer",
-     {"wind": "2,1,0,0.5", "drag": 0.3, "motor_lag_ms": 30.0, "seed": 2}),
-    ("paper", "circle", "noisy-extended-2mm",
-     {"reference_rate_hz": 30.0, "reference_noise_m": 0.002, "seed": 4}),
-    ("lee-kf", "figure8", "default", {"latency_ms": 10.0, "initial_attitude_error_deg": 60.0,
-                                       "sensor_noise": "0.01,0.05,0.001,0.01", "seed": 3}),
+    ("paper-figure8", ["--reference", "figure8"]),
+    ("observer-gusts-lag", ["--reference", "hover", "--gains", "disturbance-observer",
+                            "--wind", "2,1,0,0.5", "--drag", "0.3", "--motor-lag-ms", "30",
+                            "--seed", "2"]),
+    ("noisy-circle", ["--reference", "circle", "--gains", "noisy-extended-2mm",
+                      "--reference-rate", "30", "--reference-noise-m", "0.002", "--seed", "4"]),
+    ("lee-kf-noise-latency", ["--controller", "lee-kf", "--reference", "figure8",
+                              "--latency-ms", "10", "--initial-attitude-error-deg", "60",
+                              "--sensor-noise", "0.01,0.05,0.001,0.01", "--seed", "3"]),
 ]
 
 
-def _fly(cwd: Path, path_first: Path | None, *flight) -> dict:
-    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+def _env(path_first: Path | None) -> dict:
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "COMPANION_INTERPRETED")}
     if path_first is not None:
         env["PYTHONPATH"] = str(path_first)
-    controller, reference, gains, extra = flight
-    done = subprocess.run([sys.executable, "-c", _FLIGHT, controller, reference, gains,
-                           json.dumps(extra)],
-                          cwd=cwd, env=env, capture_output=True, text=True, timeout=120)
+    return env
+
+
+def _companion(cwd: Path, path_first: Path | None, *args: str) -> str:
+    """``companion ARGS`` in a child process, from the installed package (``path_first``
+    None, run outside the tree) or from ``path_first``."""
+    done = subprocess.run([sys.executable, "-m", "companion.cli.main", *args], cwd=cwd,
+                          env=_env(path_first), capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
-    return json.loads(done.stdout)
+    return done.stdout
+
+
+def _fly(cwd: Path, path_first: Path | None, args: list[str]) -> dict:
+    summary = json.loads(_companion(cwd, path_first, "sim", *args, "--duration", "6",
+                                    "--json"))
+    summary.pop("wall_time_s")
+    summary.pop("gains")  # the gains file's path: the installed copy's or the tree's
+    return summary
 
 
 def _installed_build(tmp_path: Path) -> list[str]:
     done = subprocess.run([sys.executable, "-c",
                            "import json; from companion.tools.build_info import compiled_modules; "
                            "print(json.dumps(compiled_modules()))"],
-                          cwd=tmp_path, capture_output=True, text=True, timeout=60,
-                          env={k: v for k, v in os.environ.items() if k != "PYTHONPATH"})
+                          cwd=tmp_path, capture_output=True, text=True, timeout=60, env=_env(None))
     assert done.returncode == 0, done.stderr
     return json.loads(done.stdout)
 
 
+def _installed_origin(tmp_path: Path) -> Path:
+    done = subprocess.run([sys.executable, "-c", "import companion; print(companion.__file__)"],
+                          cwd=tmp_path, capture_output=True, text=True, timeout=60, env=_env(None))
+    assert done.returncode == 0, done.stderr
+    return Path(done.stdout.strip()).resolve().parent
+
+
 @pytest.fixture(scope="module")
 def installed_compiled(tmp_path_factory) -> list[str]:
-    compiled = _installed_build(tmp_path_factory.mktemp("outside-tree"))
+    """The compiled modules of the installed package. An editable install is this tree,
+    where nothing is compiled by design: then there is nothing to compare. A regular install
+    without them fails, unless it was built so on purpose (COMPANION_PURE_PYTHON=1)."""
+    outside = tmp_path_factory.mktemp("outside-tree")
+    if _installed_origin(outside) == ROOT / "companion":
+        pytest.skip("an editable install runs this tree's .py files: no compiled build here")
+    compiled = _installed_build(outside)
     if not compiled:
-        pytest.skip("the installed package runs interpreted (an editable install, "
-                    "COMPANION_PURE_PYTHON=1 or no C compiler at install): nothing to compare")
+        if os.environ.get("COMPANION_PURE_PYTHON", "") not in ("", "0"):
+            pytest.skip("installed with COMPANION_PURE_PYTHON=1: nothing compiled on purpose")
+        pytest.fail("a regular install holds no compiled module: was it built without a C "
+                    "compiler? (install with COMPANION_PURE_PYTHON=1 to mean it)")
     return compiled
 
 
@@ -84,14 +97,16 @@ def test_a_regular_install_compiles_the_hot_modules(installed_compiled):
         assert name in installed_compiled
 
 
-@pytest.mark.parametrize("flight", FLIGHTS, ids=[f"{f[0]}-{f[1]}-{f[2]}" for f in FLIGHTS])
-def test_the_compiled_build_flies_the_same_floats(flight, installed_compiled, tmp_path):
-    compiled = _fly(tmp_path, None, *flight)
-    interpreted = _fly(tmp_path, ROOT, *flight)
-    assert compiled["compiled"] == installed_compiled
-    assert interpreted["compiled"] == []  # the tree holds no extension modules
-    assert compiled["summary"] == interpreted["summary"]
-    assert compiled["summary"]["control_steps"] == 1500
+@pytest.mark.parametrize("args", [f[1] for f in FLIGHTS], ids=[f[0] for f in FLIGHTS])
+def test_the_compiled_build_flies_the_same_floats(args, installed_compiled, tmp_path):
+    # each side runs the build it is meant to
+    assert f"({len(installed_compiled)} modules compiled:" in _companion(tmp_path, None,
+                                                                        "--version")
+    assert _companion(tmp_path, ROOT, "--version") == "companion 0.1.0 (interpreted)\n"
+    compiled = _fly(tmp_path, None, args)
+    interpreted = _fly(tmp_path, ROOT, args)  # the tree holds no extension module
+    assert compiled == interpreted
+    assert compiled["control_steps"] == 1500
 
 
 def test_the_tree_never_holds_a_compiled_module():
@@ -109,7 +124,7 @@ def test_interpreted_on_request_loads_every_module_from_its_source(installed_com
             "from companion.tools.build_info import compiled_modules; "
             "print(json.dumps([sitl_model.physics.__file__, s.__file__, "
             "companion.tools.sim.__file__, compiled_modules()]))")
-    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    env = _env(None)
     env["COMPANION_INTERPRETED"] = "1"
     done = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, env=env,
                           capture_output=True, text=True, timeout=60)

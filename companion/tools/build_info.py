@@ -22,7 +22,7 @@ def compiled_modules() -> list[str]:
     """Dotted names of the modules that run compiled in this process, sorted: none when
     ``COMPANION_INTERPRETED=1``, else the installed compiled extensions (found on disk:
     nothing is imported, so asking does not load the SITL)."""
-    if companion._interpreted_asked():
+    if companion.interpreted_asked():
         return []
     return compiled_on_disk()
 
